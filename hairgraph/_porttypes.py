@@ -1,0 +1,308 @@
+"""Port types: registered data types that hash themselves and serialise without pickle.
+
+A port type is a frozen dataclass whose fields are numpy arrays, plain JSON values
+(None, bool, int, float, str), other port types, or tuples / dicts (str keys) of these.
+Registering it with :func:`port_type` gives it
+
+* a stable name (what ``hairgraph nodes`` shows and graph validation compares),
+* a content hash (:func:`content_hash`): arrays by dtype, shape and bytes, the rest as
+  canonical JSON, nested values recursively; never Python's ``hash()``,
+* a cache format (:func:`dump` / :func:`load`): one ``.npz`` written with
+  ``allow_pickle=False`` plus one JSON document describing the structure.
+
+Plain Python values (``int``, ``float``, ``str``, ``bool``, ``dict``) are port types too,
+registered under those names, so small results (a reprojection error, a report) can
+travel between nodes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import typing
+from typing import Any, Callable, TypeVar
+
+import numpy as np
+import xxhash
+
+from ._errors import HairgraphError
+
+__all__ = [
+    "port_type",
+    "type_name",
+    "lookup_type",
+    "registered_types",
+    "content_hash",
+    "dump",
+    "load",
+    "canonical_json",
+    "Hasher",
+]
+
+T = TypeVar("T")
+
+_REGISTRY: dict[str, type] = {}
+_NAMES: dict[type, str] = {}
+
+# Bumped whenever the byte layout fed to the hasher or the dump format changes.
+FORMAT_VERSION = 1
+
+
+def port_type(name: str) -> Callable[[type[T]], type[T]]:
+    """Register a frozen dataclass as a port type called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The name graph files, ``hairgraph nodes`` and error messages use (``"Mesh"``).
+        Third-party packages should prefix it (``"mystudio.Groom"``).
+
+    Examples
+    --------
+    >>> import dataclasses, numpy as np
+    >>> @port_type("example.Points")
+    ... @dataclasses.dataclass(frozen=True)
+    ... class Points:
+    ...     xyz: np.ndarray
+    """
+
+    def register(cls: type[T]) -> type[T]:
+        if not (dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen):
+            raise HairgraphError(f"port type {name!r}: {cls.__qualname__} must be a frozen dataclass")
+        existing = _REGISTRY.get(name)
+        if existing is not None and existing.__qualname__ != cls.__qualname__:
+            raise HairgraphError(
+                f"port type {name!r} is already registered by {existing.__module__}.{existing.__qualname__}"
+            )
+        _REGISTRY[name] = cls
+        _NAMES[cls] = name
+        return cls
+
+    return register
+
+
+def _register_builtin(name: str, cls: type) -> None:
+    _REGISTRY[name] = cls
+    _NAMES[cls] = name
+
+
+for _builtin in (int, float, str, bool, dict, list):
+    _register_builtin(_builtin.__name__, _builtin)
+_register_builtin("ndarray", np.ndarray)
+
+
+def type_name(cls: Any) -> str:
+    """The registered name of a port type class (or ``repr`` of an unregistered one)."""
+    origin = typing.get_origin(cls)
+    if origin is not None and origin is not typing.Union:
+        cls = origin
+    return _NAMES.get(cls, getattr(cls, "__qualname__", repr(cls)))
+
+
+def lookup_type(name: str) -> type:
+    """The port type class registered as ``name``; :class:`KeyError` if none."""
+    return _REGISTRY[name]
+
+
+def is_registered(cls: Any) -> bool:
+    return cls in _NAMES
+
+
+def registered_types() -> dict[str, type]:
+    """All registered port types by name."""
+    return dict(_REGISTRY)
+
+
+# --------------------------------------------------------------------------- canonical JSON
+
+
+def _normalise(value: Any) -> Any:
+    """Make a JSON-able value canonical: tuples become lists, integral floats become ints."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        f = float(value)
+        if math.isfinite(f) and f == int(f) and abs(f) < 2**53:
+            return int(f)
+        if not math.isfinite(f):
+            return repr(f)  # JSON has no inf/nan; keep them distinct and stable
+        return f
+    if isinstance(value, dict):
+        return {str(k): _normalise(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_normalise(v) for v in value]
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return _normalise(value.item())
+    raise TypeError(f"not a JSON value: {type(value).__name__}")
+
+
+def canonical_json(value: Any) -> str:
+    """Sorted-key, compact JSON with numbers normalised (``1.0`` and ``1`` are the same)."""
+    return json.dumps(_normalise(value), sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+
+
+# --------------------------------------------------------------------------- hashing
+
+
+class Hasher:
+    """Incremental 128-bit xxh3 hash over a typed byte stream.
+
+    Each item is framed by a tag and its length, so that different structures can never
+    produce the same stream.
+    """
+
+    __slots__ = ("_h",)
+
+    def __init__(self) -> None:
+        self._h = xxhash.xxh3_128()
+
+    def update_bytes(self, tag: bytes, data: bytes | memoryview) -> None:
+        self._h.update(tag)
+        self._h.update(len(data).to_bytes(8, "little"))
+        self._h.update(data)
+
+    def update_str(self, tag: bytes, text: str) -> None:
+        self.update_bytes(tag, text.encode())
+
+    def update_array(self, array: np.ndarray) -> None:
+        array = np.ascontiguousarray(array)
+        if array.dtype.hasobject:
+            raise HairgraphError("object arrays cannot be hashed or cached")
+        self.update_str(b"A", f"{array.dtype.str}{array.shape}")
+        # memoryview avoids a copy of large arrays
+        self.update_bytes(b"D", memoryview(array).cast("B"))
+
+    def update_value(self, value: Any) -> None:
+        """Hash any port-type value, nested values included."""
+        if isinstance(value, np.ndarray):
+            self.update_array(value)
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            self.update_str(b"T", type_name(type(value)))
+            for field in dataclasses.fields(value):
+                self.update_str(b"F", field.name)
+                self.update_value(getattr(value, field.name))
+        elif isinstance(value, (tuple, list)):
+            self.update_str(b"L", str(len(value)))
+            for item in value:
+                self.update_value(item)
+        elif isinstance(value, dict):
+            self.update_str(b"M", str(len(value)))
+            for key in sorted(value, key=str):
+                self.update_str(b"K", str(key))
+                self.update_value(value[key])
+        elif isinstance(value, bytes):
+            self.update_bytes(b"B", value)
+        else:
+            self.update_str(b"J", canonical_json(value))
+
+    def hexdigest(self) -> str:
+        return self._h.hexdigest()
+
+
+def content_hash(value: Any) -> str:
+    """The content hash of a port-type value (32 hex digits).
+
+    Examples
+    --------
+    >>> content_hash(np.zeros(3)) == content_hash(np.zeros(3))
+    True
+    >>> content_hash(np.zeros(3)) == content_hash(np.zeros(3, np.float32))
+    False
+    """
+    h = Hasher()
+    h.update_str(b"V", str(FORMAT_VERSION))
+    h.update_value(value)
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------- serialisation
+
+
+def _encode(value: Any, arrays: dict[str, np.ndarray]) -> Any:
+    if isinstance(value, np.ndarray):
+        if value.dtype.hasobject:
+            raise HairgraphError("object arrays cannot be cached")
+        key = f"a{len(arrays)}"
+        arrays[key] = value
+        return {"$array": key}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        name = type_name(type(value))
+        if name not in _REGISTRY:
+            raise HairgraphError(f"{type(value).__qualname__} is not a registered port type")
+        return {
+            "$type": name,
+            "fields": {f.name: _encode(getattr(value, f.name), arrays) for f in dataclasses.fields(value)},
+        }
+    if isinstance(value, tuple):
+        return {"$tuple": [_encode(v, arrays) for v in value]}
+    if isinstance(value, list):
+        return [_encode(v, arrays) for v in value]
+    if isinstance(value, dict):
+        return {"$dict": [[str(k), _encode(v, arrays)] for k, v in value.items()]}
+    if isinstance(value, bytes):
+        key = f"a{len(arrays)}"
+        arrays[key] = np.frombuffer(value, dtype=np.uint8)
+        return {"$bytes": key}
+    if isinstance(value, float) and not math.isfinite(value):
+        return {"$float": repr(value)}
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        return value.item()
+    raise HairgraphError(f"cannot cache a value of type {type(value).__qualname__}")
+
+
+def _decode(node: Any, arrays: Any) -> Any:
+    if isinstance(node, list):
+        return [_decode(v, arrays) for v in node]
+    if not isinstance(node, dict):
+        return node
+    if "$array" in node:
+        return arrays[node["$array"]]
+    if "$bytes" in node:
+        return arrays[node["$bytes"]].tobytes()
+    if "$tuple" in node:
+        return tuple(_decode(v, arrays) for v in node["$tuple"])
+    if "$dict" in node:
+        return {k: _decode(v, arrays) for k, v in node["$dict"]}
+    if "$float" in node:
+        return float(node["$float"])
+    if "$type" in node:
+        cls = _REGISTRY.get(node["$type"])
+        if cls is None:
+            raise HairgraphError(f"cached value has unknown port type {node['$type']!r}")
+        fields = {k: _decode(v, arrays) for k, v in node["fields"].items()}
+        obj = cls.__new__(cls)
+        # bypass __init__/__post_init__ validation: the value was valid when stored
+        for k, v in fields.items():
+            object.__setattr__(obj, k, v)
+        return obj
+    raise HairgraphError(f"malformed cache document: {sorted(node)}")
+
+
+def dump(value: Any) -> bytes:
+    """Serialise a port-type value to bytes (an uncompressed ``.npz`` holding the arrays and
+    the JSON structure as ``__structure__``); no pickle anywhere."""
+    arrays: dict[str, np.ndarray] = {}
+    structure = _encode(value, arrays)
+    doc = json.dumps({"format": FORMAT_VERSION, "value": structure}, separators=(",", ":"))
+    arrays["__structure__"] = np.frombuffer(doc.encode(), dtype=np.uint8)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def load(data: bytes) -> Any:
+    """Inverse of :func:`dump`. Arrays come back read-only views of one buffer."""
+    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    doc = json.loads(arrays.pop("__structure__").tobytes().decode())
+    if doc.get("format") != FORMAT_VERSION:
+        raise HairgraphError(f"cache format {doc.get('format')} is not {FORMAT_VERSION}")
+    for a in arrays.values():
+        a.setflags(write=False)
+    return _decode(doc["value"], arrays)
