@@ -1,0 +1,266 @@
+"""The groom as USD layers (contracts.md, "Strands, follicles and head in USD").
+
+A root layer ``<name>.usda`` (ASCII) defines ``/Groom`` (an Xform, ``kind = component``, the
+default prim) and sublayers one crate file per kind of data, so a pipeline can swap or
+reference each part on its own::
+
+    <name>.usda             root, sublayers below
+    layers/head.usdc        /Groom/Head        UsdGeomMesh
+    layers/follicles.usdc   /Groom/Follicles   UsdGeomPoints
+    layers/strands.usdc     /Groom/Strands     UsdGeomBasisCurves
+    layers/guides.usdc      /Groom/Guides      UsdGeomBasisCurves, purpose = guide
+
+Every layer authors upAxis Y, metersPerUnit and defaultPrim, so each opens alone. Arrays go
+from numpy to Vt in one call each (``Vt.*Array.FromNumpy``): no per-curve Python objects.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import tempfile
+
+import numpy as np
+
+from ..types import Follicles, Mesh, Strands
+from ._curves import arc_lengths, resample_polylines
+
+__all__ = ["groom_layers", "CURVE_TYPES", "CURVE_BASES", "CURVE_WRAPS", "UNITS_METERS"]
+
+CURVE_TYPES = ("linear", "cubic")
+CURVE_BASES = ("catmullRom", "bspline")
+CURVE_WRAPS = ("auto", "nonperiodic", "pinned")
+UNITS_METERS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+_MM = 0.001  # metres per millimetre: hairgraph's internal unit
+
+
+def _vec3f(a: np.ndarray):
+    from pxr import Vt
+    return Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(a, np.float32).reshape(-1, 3))
+
+
+def _floats(a: np.ndarray):
+    from pxr import Vt
+    return Vt.FloatArray.FromNumpy(np.ascontiguousarray(a, np.float32).ravel())
+
+
+def _ints(a: np.ndarray):
+    from pxr import Vt
+    return Vt.IntArray.FromNumpy(np.ascontiguousarray(a, np.int32).ravel())
+
+
+def _extent(points: np.ndarray, half_width: float = 0.0):
+    """The extent (min, max) of points, grown by the largest half width as
+    UsdGeomCurves/Points::ComputeExtent grows it."""
+    from pxr import Vt
+    if len(points) == 0:
+        lo = hi = np.zeros(3, np.float32)
+    else:
+        lo = points.min(axis=0) - half_width
+        hi = points.max(axis=0) + half_width
+    # round outward so that the float32 extent still contains every float32 point
+    lo32 = np.nextafter(np.asarray(lo, np.float32), np.float32(-np.inf))
+    hi32 = np.nextafter(np.asarray(hi, np.float32), np.float32(np.inf))
+    return Vt.Vec3fArray.FromNumpy(np.stack([lo32, hi32]).astype(np.float32))
+
+
+def _new_stage(path: pathlib.Path, meters_per_unit: float):
+    from pxr import Kind, Usd, UsdGeom
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+    groom = UsdGeom.Xform.Define(stage, "/Groom")
+    Usd.ModelAPI(groom.GetPrim()).SetKind(Kind.Tokens.component)
+    stage.SetDefaultPrim(groom.GetPrim())
+    return stage
+
+
+def _taper(points: np.ndarray, counts: np.ndarray, root_width: float, tip_width: float) -> np.ndarray:
+    """Widths (P,) mm thinning linearly in arc length from the root width to the tip width."""
+    s, lengths = arc_lengths(points, counts)
+    L = np.repeat(lengths, counts)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(L > 0, s / L, 0.0)
+    return root_width + (tip_width - root_width) * t
+
+
+def _curve_geometry(strands: Strands, resample_to: int | None, root_width: float, tip_width: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points (mm), counts and per-point widths (mm) of the curves to write."""
+    points = np.asarray(strands.points, np.float64)
+    counts = np.asarray(strands.counts, np.int64)
+    widths = None if strands.widths is None else np.asarray(strands.widths, np.float64)
+    if resample_to is not None:
+        extra = () if widths is None else (widths,)
+        points, counts, out = resample_polylines(points, counts, int(resample_to), *extra)
+        widths = out[0] if out else None
+    if widths is None:
+        widths = _taper(points, counts, root_width, tip_width)
+    return points, counts, widths
+
+
+def _define_curves(stage, path: str, strands: Strands, *, scale: float, curve_type: str, basis: str,
+                   wrap: str, resample_to: int | None, root_width: float, tip_width: float,
+                   purpose: str | None = None):
+    from pxr import Sdf, UsdGeom
+    points, counts, widths = _curve_geometry(strands, resample_to, root_width, tip_width)
+    points = points * scale
+    widths = widths * scale
+    curves = UsdGeom.BasisCurves.Define(stage, path)
+    curves.CreateTypeAttr(curve_type)
+    if curve_type == "cubic":
+        curves.CreateBasisAttr(basis)
+    curves.CreateWrapAttr(wrap)
+    curves.CreateCurveVertexCountsAttr(_ints(counts))
+    p32 = points.astype(np.float32)
+    curves.CreatePointsAttr(_vec3f(p32))
+    curves.CreateWidthsAttr(_floats(widths))
+    curves.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+    curves.CreateExtentAttr(_extent(p32, float(widths.max()) / 2 if len(widths) else 0.0))
+    if purpose is not None:
+        curves.CreatePurposeAttr(purpose)
+    primvars = UsdGeom.PrimvarsAPI(curves.GetPrim())
+    primvars.CreatePrimvar("follicleId", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform).Set(
+        _ints(strands.follicle_ids))
+    primvars.CreatePrimvar("layer", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform).Set(
+        _ints(strands.layers))
+    if strands.colors is not None:
+        curves.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform).Set(_vec3f(strands.colors))
+    return curves
+
+
+def _define_follicles(stage, follicles: Follicles, *, scale: float, width: float):
+    from pxr import Sdf, UsdGeom, Vt
+    pts = UsdGeom.Points.Define(stage, "/Groom/Follicles")
+    p32 = (np.asarray(follicles.positions, np.float64) * scale).astype(np.float32)
+    pts.CreatePointsAttr(_vec3f(p32))
+    n = len(p32)
+    pts.CreateWidthsAttr(_floats(np.full(n, width * scale)))
+    pts.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+    pts.CreateNormalsAttr(_vec3f(follicles.normals))
+    pts.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    pts.CreateIdsAttr(Vt.Int64Array.FromNumpy(np.ascontiguousarray(follicles.ids, np.int64)))
+    pts.CreateExtentAttr(_extent(p32, width * scale / 2))
+    UsdGeom.PrimvarsAPI(pts.GetPrim()).CreatePrimvar(
+        "layer", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex).Set(_ints(follicles.layers))
+    return pts
+
+
+def _define_head(stage, head: Mesh, *, scale: float):
+    from pxr import UsdGeom
+    mesh = UsdGeom.Mesh.Define(stage, "/Groom/Head")
+    p32 = (np.asarray(head.vertices, np.float64) * scale).astype(np.float32)
+    faces = np.asarray(head.faces, np.int32)
+    mesh.CreatePointsAttr(_vec3f(p32))
+    mesh.CreateFaceVertexCountsAttr(_ints(np.full(len(faces), 3, np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(_ints(faces))
+    mesh.CreateNormalsAttr(_vec3f(head.normals))
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateExtentAttr(_extent(p32))
+    return mesh
+
+
+def groom_layers(strands: Strands, *, head: Mesh | None = None, follicles: Follicles | None = None,
+                 guides: Strands | None = None, name: str = "groom", meters_per_unit: float = 1.0,
+                 curve_type: str = "linear", basis: str = "catmullRom", wrap: str = "auto",
+                 resample_to: int | None = None, root_width: float = 0.08, tip_width: float = 0.02,
+                 follicle_width: float = 0.2) -> dict[str, bytes]:
+    """The groom as USD layers: relative path -> file bytes (contracts.md layout).
+
+    Parameters
+    ----------
+    strands : Strands
+        The hair, mm, root first.
+    head : Mesh, optional
+        Written to ``layers/head.usdc`` as ``/Groom/Head``.
+    follicles : Follicles, optional
+        Written to ``layers/follicles.usdc`` as ``/Groom/Follicles`` (UsdGeomPoints).
+    guides : Strands, optional
+        Guide curves, ``layers/guides.usdc``, ``/Groom/Guides`` with ``purpose = guide``.
+    name : str
+        Root layer file name without extension (``<name>.usda``).
+    meters_per_unit : float
+        The layers' linear unit (1.0 metres, as Houdini expects; 0.01 cm; 0.001 mm); the
+        geometry is scaled from mm to match.
+    curve_type : {"linear", "cubic"}
+        BasisCurves ``type``.
+    basis : {"catmullRom", "bspline"}
+        BasisCurves ``basis`` of cubic curves.
+    wrap : {"auto", "nonperiodic", "pinned"}
+        BasisCurves ``wrap``; ``auto`` is ``nonperiodic`` for linear curves and ``pinned`` for
+        cubic ones (so each curve starts at its root and ends at its tip).
+    resample_to : int, optional
+        Resample every strand to this many points (control points of cubic curves), evenly
+        spaced in arc length; None writes the points as they are.
+    root_width, tip_width : float
+        Strand widths (mm) at root and tip, interpolated linearly in arc length; used when the
+        strands carry no widths of their own.
+    follicle_width : float
+        Width (mm) of the follicle points.
+
+    Returns
+    -------
+    dict of str to bytes
+        ``{"groom.usda": ..., "layers/strands.usdc": ..., ...}``, the same bytes for the same
+        inputs on every run.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from hairgraph.nodes.types import Strands
+    >>> s = Strands(np.array([[0, 0, 0], [0, -1, 0], [0, -2, 0]], np.float32), np.array([3], np.int32),
+    ...             np.array([7], np.int32), np.array([1], np.int32))
+    >>> sorted(groom_layers(s))
+    ['groom.usda', 'layers/strands.usdc']
+    """
+    if curve_type not in CURVE_TYPES:
+        raise ValueError(f"curve_type must be one of {CURVE_TYPES}, not {curve_type!r}")
+    if basis not in CURVE_BASES:
+        raise ValueError(f"basis must be one of {CURVE_BASES}, not {basis!r}")
+    if wrap not in CURVE_WRAPS:
+        raise ValueError(f"wrap must be one of {CURVE_WRAPS}, not {wrap!r}")
+    if not (meters_per_unit > 0 and np.isfinite(meters_per_unit)):
+        raise ValueError(f"meters_per_unit must be positive, not {meters_per_unit!r}")
+    if resample_to is not None and resample_to < 2:
+        raise ValueError(f"resample_to must be at least 2, not {resample_to}")
+    if not name or "/" in name or "\\" in name:
+        raise ValueError(f"name {name!r} must be a plain file name")
+    if len(strands) and int(np.min(strands.counts)) < 2:
+        raise ValueError("every strand needs at least 2 points")
+    if wrap == "auto":
+        wrap = "pinned" if curve_type == "cubic" else "nonperiodic"
+    scale = _MM / meters_per_unit
+    curve_args = dict(scale=scale, curve_type=curve_type, basis=basis, wrap=wrap,
+                      resample_to=resample_to, root_width=root_width, tip_width=tip_width)
+
+    with tempfile.TemporaryDirectory(prefix="hairgraph-usd-") as tmp:
+        root = pathlib.Path(tmp)
+        (root / "layers").mkdir()
+        written: list[str] = []
+
+        def sublayer(rel: str, define) -> None:
+            stage = _new_stage(root / rel, meters_per_unit)
+            define(stage)
+            stage.GetRootLayer().Save()
+            written.append(rel)
+
+        sublayer("layers/strands.usdc",
+                 lambda st: _define_curves(st, "/Groom/Strands", strands, **curve_args))
+        if guides is not None:
+            sublayer("layers/guides.usdc",
+                     lambda st: _define_curves(st, "/Groom/Guides", guides, purpose="guide", **curve_args))
+        if follicles is not None:
+            sublayer("layers/follicles.usdc",
+                     lambda st: _define_follicles(st, follicles, scale=scale, width=follicle_width))
+        if head is not None:
+            sublayer("layers/head.usdc", lambda st: _define_head(st, head, scale=scale))
+
+        root_name = f"{name}.usda"
+        stage = _new_stage(root / root_name, meters_per_unit)
+        layer = stage.GetRootLayer()
+        layer.subLayerPaths = [f"./{rel}" for rel in written]
+        layer.documentation = "hairgraph groom (contracts.md: Strands, follicles and head in USD)"
+        layer.Save()
+        del stage, layer
+        return {rel: (root / rel).read_bytes() for rel in [root_name, *written]}
