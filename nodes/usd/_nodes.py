@@ -7,10 +7,15 @@ from typing import Annotated, Literal
 from hairgraph import Context, File, Files, NodeError, Range, node
 
 from ..types import Follicles, Mesh, Strands
+from ._exchange import hair_data_bytes, ply_polylines_bytes, read_hair_data
 from ._export import UNITS_METERS, groom_layers
 from ._read import read_mesh, read_strands
+from ._validate import report_json, report_text, validate_path
 
-__all__ = ["export_groom", "read_strands_node", "read_mesh_node"]
+__all__ = ["export_groom", "read_strands_node", "read_mesh_node", "read_hair_data_node",
+           "write_hair_data_node", "write_ply_polylines_node", "validate"]
+
+_USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
 @node("usd.export_groom", version=1)
@@ -134,3 +139,166 @@ def read_mesh_node(*, path: File, prim_path: str = "") -> Mesh:
     >>> head = read_mesh_node(path="groom.usda", prim_path="/Groom/Head")  # doctest: +SKIP
     """
     return read_mesh(path, prim_path=prim_path or None)
+
+
+@node("usd.read_hair_data", version=1)
+def read_hair_data_node(*, path: File, units: Literal["m", "cm", "mm"] = "m",
+                        min_points: Annotated[int, Range(1, None)] = 2) -> Strands:
+    """Read a USC-HairSalon ``.data`` file as strands (mm).
+
+    Parameters
+    ----------
+    path : File
+        The ``.data`` file (little-endian int32 strand count, then per strand an int32
+        vertex count and float32 xyz).
+    units : str
+        The file's length unit: the format declares none; the USC-HairSalon database is in
+        metres (its head model stands about 1.7 units tall), hence the default.
+    min_points : int
+        Strands with fewer points are dropped (the database marks bald follicles with
+        one-point strands).
+
+    Returns
+    -------
+    Strands
+        Follicle ids are the strands' indices in the file.
+
+    Examples
+    --------
+    >>> truth = read_hair_data_node(path="strands00001.data")  # doctest: +SKIP
+    """
+    return read_hair_data(path, units=units, min_points=min_points)
+
+
+@node("usd.write_hair_data", version=1)
+def write_hair_data_node(strands: Strands, *, name: str = "strands.data",
+                         units: Literal["m", "cm", "mm"] = "m") -> Files:
+    """Write strands as a USC-HairSalon ``.data`` file.
+
+    Parameters
+    ----------
+    strands : Strands
+        The hair (mm).
+    name : str
+        Output file name.
+    units : str
+        Length unit to write in (metres, as the database is).
+
+    Returns
+    -------
+    Files
+        The one ``.data`` file.
+
+    Examples
+    --------
+    >>> files = write_hair_data_node(strands)  # doctest: +SKIP
+    """
+    return Files.from_mapping({name: hair_data_bytes(strands, units=units)})
+
+
+@node("usd.write_ply_polylines", version=1)
+def write_ply_polylines_node(strands: Strands, *, name: str = "strands.ply",
+                             units: Literal["m", "cm", "mm"] = "mm") -> Files:
+    """Write strands as PLY polylines (binary: vertex x, y, z and edge vertex1, vertex2).
+
+    Parameters
+    ----------
+    strands : Strands
+        The hair (mm).
+    name : str
+        Output file name.
+    units : str
+        Length unit to write in.
+
+    Returns
+    -------
+    Files
+        The one ``.ply`` file.
+
+    Examples
+    --------
+    >>> files = write_ply_polylines_node(strands)  # doctest: +SKIP
+    """
+    return Files.from_mapping({name: ply_polylines_bytes(strands, units=units)})
+
+
+def _root_of(names: tuple[str, ...], root: str) -> str:
+    if root:
+        if root not in names:
+            raise NodeError(f"root {root!r} is not among the files {list(names)}", input="root")
+        return root
+    top = [n for n in names if "/" not in n and n.endswith(_USD_SUFFIXES)]
+    if len(top) != 1:
+        raise NodeError(f"cannot tell the root layer among {list(names)}: name it with root", input="root")
+    return top[0]
+
+
+@node("usd.validate", version=1)
+def validate(layers: Files | None = None, *, path: File | None = None, root: str = "",
+             fail_on: Literal["error", "warning", "never"] = "error",
+             report_name: str = "validation", ctx: Context) -> Files:
+    """Validate USD layers: every OpenUSD validator plus hairgraph's BasisCurves checks.
+
+    Parameters
+    ----------
+    layers : Files
+        USD files (e.g. the output of ``usd.export_groom``); the root stage is validated
+        and every USD file is also opened and validated alone.
+    path : File
+        A USD file on disk to validate instead of ``layers``.
+    root : str
+        The root layer among ``layers`` ("" = the only USD file at the top level).
+    fail_on : str
+        Fail the node on errors (default), on warnings too, or never.
+    report_name : str
+        Base name of the report files (``<report_name>.json`` and ``.txt``).
+
+    Returns
+    -------
+    Files
+        The report as JSON (``hairgraph.usd-validation/1``) and as text.
+
+    Raises
+    ------
+    NodeError
+        When the report has errors (or warnings, with ``fail_on="warning"``); the message
+        lists them.
+
+    Notes
+    -----
+    OpenUSD's validators (``pxr.UsdValidation``: stage metadata, composition, attribute
+    types, encapsulation, ...) do not look inside curve data; hairgraph adds: vertex counts
+    adding up to the points, minimum vertex counts per basis and wrap, primvar and width
+    lengths per interpolation, finite values, extents containing the points.
+
+    Examples
+    --------
+    >>> report = validate(export_groom(strands))  # doctest: +SKIP
+    """
+    import tempfile
+    import pathlib
+
+    if (layers is None) == (path is None):
+        raise NodeError("give exactly one of the layers input and the path parameter", input="layers")
+    with tempfile.TemporaryDirectory(prefix="hairgraph-validate-") as tmp:
+        if layers is not None:
+            base = pathlib.Path(tmp)
+            for n, blob in layers.items():
+                (base / n).parent.mkdir(parents=True, exist_ok=True)
+                (base / n).write_bytes(blob)
+            target = base / _root_of(layers.names, root)
+            others = [base / n for n in layers.names if n.endswith(_USD_SUFFIXES)]
+        else:
+            target, others = pathlib.Path(path), []
+            if not target.is_file():
+                raise NodeError(f"{target}: no such file", input="path")
+        report = validate_path(target, each_layer=others)
+    text = report_text(report)
+    ctx.log.info(text.splitlines()[0])
+    c = report["counts"]
+    if (fail_on == "error" and c["error"]) or (fail_on == "warning" and (c["error"] or c["warning"])):
+        shown = text.splitlines()
+        more = f"\n  ... and {len(shown) - 21} more" if len(shown) > 21 else ""
+        raise NodeError("\n".join(shown[:21]) + more, input="layers" if layers is not None else "path")
+    return Files.from_mapping({f"{report_name}.json": report_json(report).encode(),
+                               f"{report_name}.txt": text.encode()})

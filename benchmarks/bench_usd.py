@@ -1,0 +1,69 @@
+"""Benchmark: writing (and reading back, and validating) a large groom as USD layers.
+
+    python benchmarks/bench_usd.py [--strands 100000] [--points 100] [--repeat 5]
+
+Prints medians over the repeats. Target (issue 7): writing 100,000 strands x 100 points in
+under 5 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import statistics
+import tempfile
+import time
+
+import numpy as np
+
+from hairgraph.nodes.types import Strands
+from hairgraph.nodes.usd import groom_layers, read_strands, validate_path
+
+
+def make_strands(n_strands: int, n_points: int, seed: int = 0) -> Strands:
+    rng = np.random.default_rng(seed)
+    roots = rng.normal(size=(n_strands, 1, 3)) * 60.0
+    steps = rng.normal(size=(n_strands, n_points, 3)) * 0.3 + np.array([0.0, -2.0, 0.0])
+    pts = (roots + np.cumsum(steps, axis=1)).astype(np.float32).reshape(-1, 3)
+    return Strands(pts, np.full(n_strands, n_points, np.int32), np.arange(n_strands, dtype=np.int32),
+                   np.ones(n_strands, np.int32), colors=rng.random((n_strands, 3)).astype(np.float32))
+
+
+def median_time(fn, repeat: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--strands", type=int, default=100_000)
+    ap.add_argument("--points", type=int, default=100)
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    strands = make_strands(args.strands, args.points)
+    print(f"{args.strands} strands x {args.points} points ({len(strands.points):,} points), "
+          f"medians of {args.repeat}")
+    t_lin, layers = median_time(lambda: groom_layers(strands), args.repeat)
+    size = sum(len(b) for b in layers.values()) / 2**20
+    print(f"  groom_layers linear                  {t_lin:7.3f} s   ({size:.0f} MiB)")
+    t_cub, _ = median_time(lambda: groom_layers(strands, curve_type="cubic", resample_to=16), args.repeat)
+    print(f"  groom_layers cubic, resample_to=16   {t_cub:7.3f} s")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = pathlib.Path(tmp)
+        for name, blob in layers.items():
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / name).write_bytes(blob)
+        t_read, back = median_time(lambda: read_strands(root / "groom.usda"), args.repeat)
+        print(f"  read_strands                         {t_read:7.3f} s")
+        t_val, report = median_time(lambda: validate_path(root / "groom.usda"), args.repeat)
+        print(f"  validate_path (OpenUSD + hairgraph)  {t_val:7.3f} s   ok={report['ok']}")
+    assert np.array_equal(back.counts, strands.counts)
+    print(f"  write target < 5 s: {'met' if t_lin < 5 else 'MISSED'} ({t_lin / 5:.2f} of budget)")
+
+
+if __name__ == "__main__":
+    main()
