@@ -1,0 +1,10 @@
+"""Strand growth and curve post-processing (paper §6).
+
+Nodes: ``strands.grow`` (layered growth through the flow field, NumPy and OpenCL),
+``strands.resample`` and ``strands.smooth`` (export-friendly curves).
+"""
+
+from ._curves import resample, resample_polylines, smooth
+from ._grow import alpha_candidates, grow, grow_layers
+
+__all__ = ["grow", "grow_layers", "alpha_candidates", "resample", "smooth", "resample_polylines"]

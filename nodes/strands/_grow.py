@@ -1,0 +1,337 @@
+"""Layered strand growth in the voxel hair region (paper §6.2, eq 8-10; layers §6.3, eq 11).
+
+Two backends take exactly the same steps: a NumPy reference, vectorised across the strands
+of a layer, and an OpenCL kernel (``grow.cl``, one work-item per strand). Both compute in
+float32 in the same order, so they agree to float tolerance (in practice bit for bit).
+
+The voxel *state* array holds, per voxel, bit 0 = in the current region Omega_l (a hair
+voxel no earlier layer used) and bit 1 = head (the normal phase may cross head voxels just
+above the root, where a voxel centre lies inside the head).
+"""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Annotated, Literal
+
+import numpy as np
+
+from hairgraph import Context, NodeError, Range, node
+from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, FlowField, Follicles, Strands
+
+__all__ = ["grow", "grow_layers", "alpha_candidates"]
+
+IN_REGION = np.uint8(1)
+HEAD = np.uint8(2)
+_PARAMS_DTYPE = np.dtype([
+    ("ox", "<f4"), ("oy", "<f4"), ("oz", "<f4"), ("edge", "<f4"),
+    ("cx", "<f4"), ("cy", "<f4"), ("cz", "<f4"), ("step", "<f4"),
+    ("nx", "<i4"), ("ny", "<i4"), ("nz", "<i4"), ("max_steps", "<i4"),
+    ("n_alpha", "<i4"), ("follow", "<i4"), ("n_strands", "<i4"), ("pad", "<i4"),
+])
+
+
+def alpha_candidates(alpha_min: float, alpha_max: float, steps: int) -> np.ndarray:
+    """The alphas of eq 9 tried at each step, largest first (float32); the first one that
+    keeps the next point inside the region wins."""
+    if steps == 1:
+        return np.array([alpha_max], np.float32)
+    return np.linspace(alpha_max, alpha_min, steps).astype(np.float32)
+
+
+class _Volume:
+    """Flat float32 / uint8 views of the grid that both backends index the same way."""
+
+    def __init__(self, field: FlowField):
+        grid = field.grid
+        self.shape = grid.shape
+        self.origin = np.asarray(grid.origin, np.float32)
+        self.edge = np.float32(grid.edge)
+        self.center = np.asarray(grid.center, np.float32)
+        labels = grid.labels
+        state = np.where((labels & VOXEL_HAIR) != 0, IN_REGION, np.uint8(0))
+        state |= np.where((labels & VOXEL_HEAD) != 0, HEAD, np.uint8(0))
+        self.state = np.ascontiguousarray(state, np.uint8).reshape(-1)
+        flow = np.where(field.defined[..., None], field.vectors, 0.0)
+        self.flow = np.ascontiguousarray(flow, np.float32).reshape(-1, 3)
+        self.normals = np.ascontiguousarray(grid.normals, np.float32).reshape(-1, 3)
+
+    def voxel_of(self, p: np.ndarray) -> np.ndarray:
+        """Flat voxel index (N,) of float32 points (N, 3), -1 outside the grid."""
+        f = np.floor((p - self.origin) / self.edge + np.float32(0.5))
+        dims = np.array(self.shape, np.float32)
+        ok = np.all((f >= 0) & (f < dims), axis=1)
+        i = np.where(ok[:, None], f, 0).astype(np.int64)
+        flat = (i[:, 0] * self.shape[1] + i[:, 1]) * self.shape[2] + i[:, 2]
+        return np.where(ok, flat, -1)
+
+
+def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, alphas: np.ndarray, step: np.float32,
+                      max_steps: int, follow: bool) -> tuple[np.ndarray, np.ndarray]:
+    n = len(roots)
+    points = np.zeros((n, max_steps + 1, 3), np.float32)
+    points[:, 0] = roots
+    counts = np.ones(n, np.int32)
+    pos = roots.astype(np.float32).copy()
+    phase = np.zeros(n, np.int8)
+    active = np.arange(n)
+    zero = np.float32(0)
+    for _ in range(max_steps):
+        if len(active) == 0:
+            break
+        p = pos[active]
+        v = vol.voxel_of(p)
+        inside = v >= 0
+        vv = np.where(inside, v, 0)
+        nrm = np.where(inside[:, None], vol.normals[vv], zero)
+        w = np.where(inside[:, None], vol.flow[vv], zero)
+        no_normal = ~((nrm[:, 0] * nrm[:, 0] + nrm[:, 1] * nrm[:, 1]) + nrm[:, 2] * nrm[:, 2] > 0)
+        if no_normal.any():  # radial from the head centre
+            d = p[no_normal] - vol.center
+            ln = np.sqrt((d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])
+            ok = ln > 0
+            radial = np.zeros_like(d)
+            radial[ok] = d[ok] / ln[ok, None]
+            nrm[no_normal] = radial
+        q = np.zeros_like(p)
+        moved = np.zeros(len(active), bool)
+        # normal phase, eq 8: along N while inside the region (or still in the head)
+        normal = phase[active] == 0
+        if normal.any():
+            qn = p[normal] + step * nrm[normal]
+            vq = vol.voxel_of(qn)
+            ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & np.uint8(3)) != 0)
+            idx = np.flatnonzero(normal)
+            q[idx[ok]] = qn[ok]
+            moved[idx[ok]] = True
+            phase[active[idx[~ok]]] = 1
+        # flow phase, eq 9: the largest alpha whose next point stays inside the region
+        pending = np.flatnonzero((phase[active] == 1) & ~moved)
+        wp, np_ = w[pending], nrm[pending]
+        todo = np.ones(len(pending), bool)
+        for alpha in alphas:
+            t = np.flatnonzero(todo)
+            if len(t) == 0:
+                break
+            vec = wp[t] + alpha * np_[t]
+            l2 = (vec[:, 0] * vec[:, 0] + vec[:, 1] * vec[:, 1]) + vec[:, 2] * vec[:, 2]
+            good = l2 > 0
+            t, vec, l2 = t[good], vec[good], l2[good]
+            qa = p[pending[t]] + step * (vec / np.sqrt(l2)[:, None])
+            vq = vol.voxel_of(qa)
+            ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & IN_REGION) != 0)
+            q[pending[t[ok]]] = qa[ok]
+            moved[pending[t[ok]]] = True
+            todo[t[ok]] = False
+        if follow:
+            t = np.flatnonzero(todo)
+            wt = wp[t]
+            l2 = (wt[:, 0] * wt[:, 0] + wt[:, 1] * wt[:, 1]) + wt[:, 2] * wt[:, 2]
+            good = l2 > 0
+            t, wt, l2 = t[good], wt[good], l2[good]
+            q[pending[t]] = p[pending[t]] + step * (wt / np.sqrt(l2)[:, None])
+            moved[pending[t]] = True
+        go = active[moved]
+        pos[go] = q[moved]
+        points[go, counts[go]] = q[moved]
+        counts[go] += 1
+        active = go
+    return points, counts
+
+
+def _mark_used_numpy(vol: _Volume, points: np.ndarray, counts: np.ndarray) -> None:
+    keep = np.arange(points.shape[1])[None, :] < counts[:, None]
+    v = vol.voxel_of(points[keep])
+    vol.state[v[v >= 0]] &= ~IN_REGION
+
+
+class _OpenCLGrower:
+    def __init__(self, vol: _Volume, alphas: np.ndarray, step: np.float32, max_steps: int, follow: bool):
+        import pyopencl as cl
+
+        from hairgraph.nodes import _opencl
+
+        self.cl = cl
+        self.queue = _opencl.get_queue()
+        ctx = self.queue.context
+        src = (pathlib.Path(__file__).with_name("grow.cl")).read_text()
+        prog = _opencl.build_program(src, ("-cl-fp32-correctly-rounded-divide-sqrt",))
+        self.grow_kernel = cl.Kernel(prog, "grow_layer")
+        self.mark_kernel = cl.Kernel(prog, "mark_used")
+        mf = cl.mem_flags
+        self.vol = vol
+        self.state = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=vol.state)
+        self.flow = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=vol.flow)
+        self.normals = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=vol.normals)
+        self.alphas = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(alphas, np.float32))
+        params = np.zeros((), _PARAMS_DTYPE)
+        params["ox"], params["oy"], params["oz"] = vol.origin
+        params["edge"] = vol.edge
+        params["cx"], params["cy"], params["cz"] = vol.center
+        params["step"] = step
+        params["nx"], params["ny"], params["nz"] = vol.shape
+        params["max_steps"] = max_steps
+        params["n_alpha"] = len(alphas)
+        params["follow"] = int(follow)
+        self.params = params
+        self.max_steps = max_steps
+
+    def grow(self, roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cl = self.cl
+        ctx, n = self.queue.context, len(roots)
+        mf = cl.mem_flags
+        self.params["n_strands"] = n
+        pbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=self.params)
+        rbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(roots, np.float32))
+        points = np.empty((n, self.max_steps + 1, 3), np.float32)
+        counts = np.empty(n, np.int32)
+        obuf = cl.Buffer(ctx, mf.READ_WRITE, points.nbytes)
+        cbuf = cl.Buffer(ctx, mf.READ_WRITE, counts.nbytes)
+        self.grow_kernel(self.queue, (n,), None, self.state, self.flow, self.normals, pbuf, self.alphas,
+                         rbuf, obuf, cbuf)
+        self.mark_kernel(self.queue, (n,), None, self.state, pbuf, obuf, cbuf)
+        cl.enqueue_copy(self.queue, points, obuf)
+        cl.enqueue_copy(self.queue, counts, cbuf)
+        self.queue.finish()
+        return points, counts
+
+    def read_state(self) -> np.ndarray:
+        out = np.empty_like(self.vol.state)
+        self.cl.enqueue_copy(self.queue, out, self.state)
+        self.queue.finish()
+        return out
+
+
+def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, step: float = 1.0,
+                length: float = 300.0, alpha_min: float = -2.0, alpha_max: float = 2.0, alpha_steps: int = 17,
+                on_exit: str = "stop", backend: str = "numpy", progress=None
+                ) -> tuple[list[np.ndarray], np.ndarray]:
+    """Grow one strand per root, layer by layer, and return the polylines (in root order)
+    and the final region (flat uint8 state, bit 0 = still unused hair voxel).
+
+    ``layer_of`` (N,) gives each root's layer; layers grow in increasing order, each in the
+    region its predecessors left (Omega_{l+1} = Omega_l minus the voxels of layer l's points).
+    """
+    vol = _Volume(field)
+    alphas = alpha_candidates(alpha_min, alpha_max, alpha_steps)
+    step32 = np.float32(step)
+    max_steps = int(np.floor(length / step + 1e-9))
+    follow = on_exit == "follow"
+    roots = np.ascontiguousarray(roots, np.float32)
+    grower = _OpenCLGrower(vol, alphas, step32, max_steps, follow) if backend == "opencl" else None
+    lines: list[np.ndarray] = [np.zeros((0, 3), np.float32)] * len(roots)
+    levels = np.unique(layer_of)
+    for done, level in enumerate(levels):
+        members = np.flatnonzero(layer_of == level)  # root order within the layer
+        if grower is not None:
+            points, counts = grower.grow(roots[members])
+        else:
+            points, counts = _grow_layer_numpy(vol, roots[members], alphas, step32, max_steps, follow)
+            _mark_used_numpy(vol, points, counts)
+        for m, pts, c in zip(members, points, counts):
+            lines[m] = pts[:c].copy()
+        if progress is not None:
+            progress(done + 1, len(levels), f"layer {int(level)} ({len(members)} strands)")
+    state = grower.read_state() if grower is not None else vol.state
+    return lines, state
+
+
+@node("strands.grow", version=1)
+def grow(field: FlowField, follicles: Follicles, *,
+         step: Annotated[float, Range(0.05, None)] = 1.0,
+         length: Annotated[float, Range(0.0, None, exclusive_min=True)] = 300.0,
+         layers: int | Literal["auto", "follicles"] = "auto",
+         alpha_min: float = -2.0,
+         alpha_max: float = 2.0,
+         alpha_steps: Annotated[int, Range(1, 257)] = 17,
+         on_exit: Literal["stop", "follow"] = "stop",
+         backend: Literal["auto", "numpy", "opencl"] = "auto",
+         ctx: Context) -> Strands:
+    """Grow one strand per follicle through the flow field, layer by layer (paper §6.2).
+
+    Parameters
+    ----------
+    field : FlowField
+        Flow vector per hair voxel (flow.propagate_inward) on the hair-region grid.
+    follicles : Follicles
+        Roots on the scalp, with their distance to the parting (follicles.layers).
+    step : float
+        Segment length d, mm (paper: 1 mm).
+    length : float
+        Maximum strand length M, mm: growth stops after floor(M / d) steps.
+    layers : int or "auto" or "follicles"
+        L: "auto" takes eq 11 (L = 2 mu / epsilon, mu the median hair thickness of the grid)
+        and assigns layers by eq 7 from the follicles' distances; an integer uses that L with
+        eq 7; "follicles" keeps the layer numbers the follicles carry.
+    alpha_min : float
+        Smallest alpha of eq 9 tried (negative values turn the strand inward).
+    alpha_max : float
+        Largest alpha of eq 9 tried (tried first).
+    alpha_steps : int
+        Number of alphas tried, evenly spaced from alpha_max down to alpha_min.
+    on_exit : {"stop", "follow"}
+        When no alpha keeps the next point inside the region: stop the strand, or take the
+        step along w unmodified.
+    backend : {"auto", "numpy", "opencl"}
+        Implementation; "auto" takes OpenCL where a device exists.
+
+    Returns
+    -------
+    Strands
+        One strand per follicle that grew at least one segment, in follicle order, with the
+        follicle id and layer of each strand.
+
+    Notes
+    -----
+    Normal phase, eq 8: s_{j+1} = s_j + d N while the next point lies in the current region
+    (or, just above the root, in the head). Then eq 9 at every step: u = (w + alpha N) /
+    |w + alpha N| with alpha the largest candidate whose next point stays in the region, and
+    eq 10, s_i = s_0 + d sum u_j. w and N are read at the voxel of the current tip; N is the
+    grid's outward normal (radial from the head centre where the grid has none). After a
+    layer, every voxel a point of its strands lies in leaves the region (Omega_{l+1}). Strands
+    of one layer do not see each other, so they grow in parallel.
+
+    Examples
+    --------
+    >>> strands = grow(field, follicles, layers="follicles")  # doctest: +SKIP
+    """
+    from hairgraph.nodes import _opencl
+    from hairgraph.nodes.follicles._layers import assign_layers, layer_count
+
+    if alpha_min > alpha_max:
+        raise NodeError(f"alpha_min ({alpha_min}) must not exceed alpha_max ({alpha_max})", input="alpha_min")
+    n = len(follicles)
+    if n == 0:
+        raise NodeError("no follicles to grow from", input="follicles")
+    if layers == "follicles":
+        layer_of = np.asarray(follicles.layers, np.int32)
+        if np.any(layer_of < 1):
+            raise NodeError("follicles carry no layer numbers: run follicles.layers, or use layers='auto'",
+                            input="follicles")
+    else:
+        distance = np.asarray(follicles.distance, np.float64)
+        if not np.all(np.isfinite(distance)):
+            raise NodeError("follicles have no distance to the parting: run follicles.layers first",
+                            input="follicles")
+        count = layer_count(field.grid) if layers == "auto" else int(layers)
+        if count < 1:
+            raise NodeError(f"layers must be at least 1, got {count}", input="layers")
+        layer_of = assign_layers(distance, count)
+    which = _opencl.resolve_backend(backend, "strands.grow")
+    order = np.argsort(follicles.ids, kind="stable")  # follicle order
+    ctx.log.info("growing %d strands in %d layers (%s)", n, len(np.unique(layer_of)), which)
+    lines, _ = grow_layers(field, np.asarray(follicles.positions, np.float32)[order], layer_of[order],
+                           step=step, length=length, alpha_min=alpha_min, alpha_max=alpha_max,
+                           alpha_steps=alpha_steps, on_exit=on_exit, backend=which, progress=ctx.progress)
+    grown = [i for i, ln in enumerate(lines) if len(ln) >= 2]
+    if len(grown) < n:
+        ctx.log.info("%d of %d follicles found no room to grow", n - len(grown), n)
+    if not grown:
+        raise NodeError("no strand could grow: is the flow field's hair region above the follicles?",
+                        input="follicles")
+    return Strands(
+        points=np.concatenate([lines[i] for i in grown]).astype(np.float32),
+        counts=np.array([len(lines[i]) for i in grown], np.int32),
+        follicle_ids=np.asarray(follicles.ids, np.int32)[order][grown],
+        layers=layer_of[order][grown].astype(np.int32),
+    )

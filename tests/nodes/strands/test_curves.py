@@ -1,0 +1,77 @@
+"""strands.resample and strands.smooth."""
+
+import numpy as np
+import pytest
+
+from hairgraph import NodeError
+from hairgraph.nodes.strands import resample, smooth
+from hairgraph.nodes.types import Strands
+
+
+def _helices(n=5, pts=50, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 4 * np.pi, pts)
+    lines = []
+    for i in range(n):
+        line = np.stack([10 * np.cos(t) + i, 10 * np.sin(t), 3 * t], axis=1)
+        lines.append(line + noise * rng.standard_normal(line.shape))
+    counts = np.full(n, pts, np.int32)
+    widths = np.tile(np.linspace(0.1, 0.02, pts), n).astype(np.float32)
+    return Strands(np.concatenate(lines).astype(np.float32), counts, np.arange(10, 10 + n, dtype=np.int32),
+                   np.arange(1, n + 1, dtype=np.int32), widths=widths,
+                   colors=np.full((n, 3), 0.2, np.float32)), t
+
+
+def _length(s, i):
+    return np.linalg.norm(np.diff(s.strand(i), axis=0), axis=1).sum()
+
+
+def test_resample_segment_length_keeps_ends_and_attributes():
+    s, _ = _helices()
+    r = resample(s, segment_length=0.5)
+    for i in range(len(s)):
+        seg = np.linalg.norm(np.diff(r.strand(i), axis=0), axis=1)
+        assert abs(seg.mean() - 0.5) < 0.02
+        assert seg.std() < 0.02
+        np.testing.assert_allclose(r.strand(i)[[0, -1]], s.strand(i)[[0, -1]], atol=1e-4)
+        assert abs(_length(r, i) - _length(s, i)) < 0.01 * _length(s, i)
+    np.testing.assert_array_equal(r.follicle_ids, s.follicle_ids)
+    np.testing.assert_array_equal(r.layers, s.layers)
+    np.testing.assert_array_equal(r.colors, s.colors)
+    assert len(r.widths) == len(r.points)
+    assert r.widths[r.offsets[:-1]].min() > 0.099 and r.widths[r.offsets[1:] - 1].max() < 0.021
+
+
+def test_resample_count():
+    s, _ = _helices()
+    r = resample(s, count=12)
+    assert r.counts.tolist() == [12] * len(s)
+    with pytest.raises(NodeError):
+        resample(s, segment_length=None, count=None)
+
+
+def test_resample_points_lie_on_the_polyline():
+    line = np.array([[0, 0, 0], [4, 0, 0], [4, 3, 0]], np.float32)
+    s = Strands(line, np.array([3], np.int32), np.array([0], np.int32), np.array([1], np.int32))
+    r = resample(s, segment_length=1.0)
+    assert r.counts.tolist() == [8]
+    p = r.points
+    on_first = (np.abs(p[:, 1]) < 1e-5) & (p[:, 0] <= 4 + 1e-5)
+    on_second = (np.abs(p[:, 0] - 4) < 1e-5) & (p[:, 1] <= 3 + 1e-5)
+    assert np.all(on_first | on_second)
+
+
+def test_smooth_reduces_noise_without_shrinking():
+    clean, t = _helices()
+    noisy, _ = _helices(noise=0.3)
+    sm = smooth(noisy, iterations=10)
+    err_before = np.linalg.norm(noisy.points - clean.points, axis=1)[1:-1].mean()
+    err_after = np.linalg.norm(sm.points - clean.points, axis=1)[1:-1].mean()
+    assert err_after < 0.6 * err_before
+    radius = np.linalg.norm(sm.points[:, :2] - np.repeat(np.arange(5), 50)[:, None] * [1, 0], axis=1)
+    assert abs(np.median(radius) - 10) < 0.2  # Taubin keeps the helix radius
+    roots, tips = sm.offsets[:-1], sm.offsets[1:] - 1
+    np.testing.assert_array_equal(sm.points[roots], noisy.points[roots])
+    np.testing.assert_array_equal(sm.points[tips], noisy.points[tips])
+    np.testing.assert_array_equal(sm.follicle_ids, noisy.follicle_ids)
+    np.testing.assert_array_equal(sm.layers, noisy.layers)

@@ -1,0 +1,152 @@
+"""strands.grow on two concentric spheres (head r=30, shell r=45, cut at y=-10), flow down
+the meridians: the layered growth of paper §6.2 as method.md reads it."""
+
+import numpy as np
+import pytest
+
+from hairgraph import Context, NodeError
+from hairgraph.nodes import _opencl
+from hairgraph.nodes.follicles._layers import hair_thickness, layer_count
+from hairgraph.nodes.strands import alpha_candidates, grow
+from hairgraph.nodes.types import VOXEL_HAIR, Follicles
+
+R_HEAD, R_SHELL, Y_CUT = 30.0, 45.0, -10.0  # as in conftest.py
+
+needs_opencl = pytest.mark.skipif(not _opencl.available(), reason="no OpenCL device")
+
+
+@pytest.fixture(scope="module")
+def grown(meridian_field, follicles_cap):
+    return grow(meridian_field, follicles_cap, layers="follicles", backend="numpy")
+
+
+def test_one_strand_per_follicle_in_follicle_order(grown, follicles_cap):
+    assert len(grown) == len(follicles_cap)
+    assert np.all(np.diff(grown.follicle_ids) > 0)
+    np.testing.assert_array_equal(grown.layers, follicles_cap.layers[grown.follicle_ids])
+    roots = grown.points[grown.offsets[:-1]]
+    np.testing.assert_allclose(roots, follicles_cap.positions[grown.follicle_ids], atol=1e-5)
+
+
+def test_segments_have_length_d(grown):
+    a, b = grown.segments()
+    np.testing.assert_allclose(np.linalg.norm(b - a, axis=1), 1.0, atol=1e-4)
+    assert grown.counts.max() <= 301
+
+
+def test_strands_stay_between_head_and_shell(grown):
+    r = np.linalg.norm(grown.points, axis=1)
+    assert r.min() >= R_HEAD - 1.0  # never more than a voxel into the head
+    assert r.max() <= R_SHELL + 1.0  # never more than a voxel out of the shell
+    assert grown.points[:, 1].min() >= Y_CUT - 1.0
+
+
+def test_mean_depth_increases_with_layer(grown):
+    depth = R_SHELL - np.linalg.norm(grown.points, axis=1)
+    layer = np.repeat(grown.layers, grown.counts)
+    means = [depth[layer == level].mean() for level in np.unique(layer)]
+    assert len(means) == 4
+    assert np.all(np.diff(means) > 0), means
+
+
+def test_layers_share_no_voxel(grown, meridian_field):
+    grid = meridian_field.grid
+    flat = np.ravel_multi_index(grid.index_of(grown.points).T, grid.shape)
+    layer = np.repeat(grown.layers, grown.counts)
+    grown_point = np.ones(len(flat), bool)
+    grown_point[grown.offsets[:-1]] = False  # roots are given by the follicles, not grown
+    used = {}
+    for level in np.unique(layer):
+        used[level] = set(flat[(layer == level) & grown_point].tolist())
+    levels = sorted(used)
+    for i, a in enumerate(levels):
+        for b in levels[i + 1:]:
+            assert not used[a] & used[b], (a, b)
+
+
+def test_strands_follow_the_flow_along_the_surface(grown, meridian_field):
+    """Past the normal phase, the tangential part of each step points along w."""
+    a, b = grown.segments()
+    d = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+    rhat = a / np.linalg.norm(a, axis=1, keepdims=True)
+    tangential = d - (d * rhat).sum(axis=1, keepdims=True) * rhat
+    moving = np.linalg.norm(tangential, axis=1) > 0.3  # not in the radial normal phase
+    assert moving.mean() > 0.5
+    w = -np.array([0, 1.0, 0]) + rhat[:, 1:2] * rhat
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    t = tangential[moving] / np.linalg.norm(tangential[moving], axis=1, keepdims=True)
+    angle = np.degrees(np.arccos(np.clip((t * w[moving]).sum(axis=1), -1, 1)))
+    assert np.median(angle) < 5.0
+
+
+def test_strands_hug_the_outer_boundary(grown):
+    """Eq 9 with the largest alpha: layer 1 runs within two voxels of the shell."""
+    first = np.repeat(grown.layers == 1, grown.counts)
+    r = np.linalg.norm(grown.points[first], axis=1)
+    tips = grown.points[grown.offsets[1:] - 1][grown.layers == 1]
+    assert np.median(R_SHELL - r) < 2.0
+    assert np.all(tips[:, 1] < 0)  # they reached the lower end of the hair region
+
+
+def test_length_limits_the_strand(meridian_field, follicles_cap):
+    short = grow(meridian_field, follicles_cap, layers="follicles", length=20.0, backend="numpy")
+    assert short.counts.max() == 21
+
+
+def test_auto_layers_follow_eq_11(meridian_field, follicles_cap):
+    mu = hair_thickness(meridian_field.grid)
+    assert abs(mu - (R_SHELL - R_HEAD)) <= 1.5
+    L = layer_count(meridian_field.grid)
+    assert L == round(2 * mu / meridian_field.grid.edge)
+    s = grow(meridian_field, follicles_cap, length=30.0, backend="numpy")
+    assert s.layers.max() <= L  # clamped eq 7
+    assert s.layers.max() > 0.8 * L
+
+
+def test_progress_per_layer(meridian_field, follicles_cap):
+    seen = []
+    ctx = Context("grow", on_progress=lambda node, done, total, msg: seen.append((done, total)))
+    grow(meridian_field, follicles_cap, layers=3, length=10.0, backend="numpy", ctx=ctx)
+    assert seen == [(1, 3), (2, 3), (3, 3)]
+
+
+def test_follow_continues_past_the_region(meridian_field, follicles_cap):
+    stop = grow(meridian_field, follicles_cap, layers="follicles", length=80.0, backend="numpy")
+    follow = grow(meridian_field, follicles_cap, layers="follicles", length=80.0, on_exit="follow",
+                  backend="numpy")
+    assert follow.counts.sum() > stop.counts.sum()
+
+
+def test_alpha_candidates_largest_first():
+    a = alpha_candidates(-1.0, 2.0, 7)
+    assert a[0] == 2.0 and a[-1] == -1.0 and np.all(np.diff(a) < 0)
+
+
+def test_bad_inputs(meridian_field, follicles_cap):
+    unassigned = Follicles(follicles_cap.positions, follicles_cap.normals, follicles_cap.ids,
+                           np.zeros(len(follicles_cap), np.int32), np.full(len(follicles_cap), np.nan, np.float32))
+    with pytest.raises(NodeError):
+        grow(meridian_field, unassigned, layers="follicles", backend="numpy")
+    with pytest.raises(NodeError):
+        grow(meridian_field, unassigned, layers=4, backend="numpy")
+    with pytest.raises(NodeError):
+        grow(meridian_field, follicles_cap, alpha_min=3.0, alpha_max=1.0, backend="numpy")
+
+
+@needs_opencl
+def test_numpy_equals_opencl(grown, meridian_field, follicles_cap):
+    cl = grow(meridian_field, follicles_cap, layers="follicles", backend="opencl")
+    np.testing.assert_array_equal(cl.counts, grown.counts)
+    np.testing.assert_array_equal(cl.follicle_ids, grown.follicle_ids)
+    np.testing.assert_array_equal(cl.layers, grown.layers)
+    np.testing.assert_allclose(cl.points, grown.points, atol=1e-4)
+
+
+@needs_opencl
+def test_numpy_equals_opencl_follow_and_other_flow(spheres):
+    field = spheres.field(flow="around", edge=1.5)
+    fol = spheres.follicles(n=200, y_min=0.3, layers=3)
+    a = grow(field, fol, layers="follicles", length=60.0, on_exit="follow", alpha_steps=9, backend="numpy")
+    b = grow(field, fol, layers="follicles", length=60.0, on_exit="follow", alpha_steps=9, backend="opencl")
+    np.testing.assert_array_equal(a.counts, b.counts)
+    np.testing.assert_allclose(a.points, b.points, atol=1e-4)
