@@ -248,15 +248,26 @@ def curve_issues(stage, *, file: str = "") -> list[Issue]:
 
 def usd_issues(stage, *, file: str = "") -> list[Issue]:
     """Every validator registered with OpenUSD's validation framework, run on ``stage``."""
-    from pxr import UsdValidation
+    from pxr import Tf, UsdValidation
     registry = UsdValidation.ValidationRegistry()
     validators = registry.GetOrLoadAllValidators()
-    context = UsdValidation.ValidationContext(validators)
     severity = {UsdValidation.ValidationErrorType.Error: "error",
                 UsdValidation.ValidationErrorType.Warn: "warning",
                 UsdValidation.ValidationErrorType.Info: "info"}
     issues = []
-    for err in context.Validate(stage):
+    try:
+        found = list(UsdValidation.ValidationContext(validators).Validate(stage))
+    except Tf.ErrorException:
+        # a validator that hits an unreadable file raises instead of reporting: run them one
+        # by one, so the others still report and the failing one becomes an error
+        found = []
+        for validator in validators:
+            try:
+                found += UsdValidation.ValidationContext([validator]).Validate(stage)
+            except Tf.ErrorException as exc:
+                issues.append(Issue("error", "usd", f"{validator.GetMetadata().name}:raised",
+                                    " ".join(str(exc).split())[:500], (), file))
+    for err in found:
         if err.HasNoError():
             continue
         sites = []
