@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Kind, Usd, UsdGeom, Vt
 
-from hairgraph import NodeError
+from hairgraph import Files, NodeError
 from hairgraph.nodes.types import Follicles, Mesh, Strands
 from hairgraph.nodes.usd import export_groom, groom_layers, read_mesh, read_strands, validate
 
@@ -70,6 +70,7 @@ def test_export_then_read_gives_same_strands(tmp_path, units):
 def test_widths_taper_from_root_to_tip_and_extent_covers_them(tmp_path):
     strands = make_strands(colors=False)
     files = export_groom(strands, units="mm", root_width=0.1, tip_width=0.02)
+    validate(files)
     stage = Usd.Stage.Open(str(write(files, tmp_path) / "groom.usda"))
     curves = UsdGeom.BasisCurves(stage.GetPrimAtPath("/Groom/Strands"))
     w = np.asarray(curves.GetWidthsAttr().Get())
@@ -133,6 +134,7 @@ def test_export_bytes_are_deterministic(tmp_path):
     a = groom_layers(strands, head=make_head(), follicles=make_follicles(strands))
     b = groom_layers(strands, head=make_head(), follicles=make_follicles(strands))
     assert a.keys() == b.keys() and all(a[k] == b[k] for k in a)
+    validate(Files.from_mapping(a))
     for blob in a.values():
         assert b"hairgraph-usd-" not in blob and b"/tmp" not in blob  # no temp paths leak in
 
