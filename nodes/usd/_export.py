@@ -22,7 +22,7 @@ import tempfile
 import numpy as np
 
 from ..types import Follicles, Mesh, Strands
-from ._curves import arc_lengths, resample_polylines
+from ._curves import arc_lengths
 
 __all__ = ["groom_layers", "CURVE_TYPES", "CURVE_BASES", "CURVE_WRAPS", "UNITS_METERS"]
 
@@ -91,9 +91,8 @@ def _curve_geometry(strands: Strands, resample_to: int | None, root_width: float
     counts = np.asarray(strands.counts, np.int64)
     widths = None if strands.widths is None else np.asarray(strands.widths, np.float64)
     if resample_to is not None:
-        extra = () if widths is None else (widths,)
-        points, counts, out = resample_polylines(points, counts, int(resample_to), *extra)
-        widths = out[0] if out else None
+        from ..strands import resample_polylines
+        points, counts, widths = resample_polylines(points, counts, count=int(resample_to), values=widths)
     if widths is None:
         widths = _taper(points, counts, root_width, tip_width)
     return points, counts, widths
