@@ -1,0 +1,319 @@
+"""Reading a capture folder (contracts.md, ``hairgraph.capture/1``).
+
+Every problem is a :class:`~hairgraph.NodeError` that names the file and the field, as
+``<folder>/capture.json: views[2].camera.R: not a rotation ...``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import pathlib
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from hairgraph import HairgraphError, NodeError
+
+from ..types import Camera, Capture, Image, View
+from ..mesh._io import UNIT_SCALE, USD_EXTENSIONS, Z_UP_TO_Y_UP
+
+__all__ = ["load_capture", "capture_schema", "FORMAT", "MANIFEST"]
+
+FORMAT = "hairgraph.capture/1"
+MANIFEST = "capture.json"
+
+
+@functools.lru_cache(maxsize=1)
+def capture_schema() -> dict:
+    """The JSON Schema (2020-12) of ``capture.json``."""
+    return json.loads(resources.files(__package__).joinpath("capture.schema.json").read_text())
+
+
+def pointer(path) -> str:
+    """A JSON location as ``views[2].camera.R`` ("(root)" for the document itself)."""
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "(root)"
+
+
+class _Reader:
+    """Loads one capture folder; ``fail`` builds the errors."""
+
+    def __init__(self, folder: pathlib.Path, *, clean: bool) -> None:
+        self.folder = folder
+        self.manifest = folder / MANIFEST
+        self.clean = clean
+        self.units = "mm"
+        self.up_axis = "Y"
+        self.scale = 1.0
+        self.rotate = False
+
+    def fail(self, where, message: str, file: pathlib.Path | str | None = None) -> NodeError:
+        loc = pointer(where) if not isinstance(where, str) else where
+        target = f" ({file})" if file is not None else ""
+        return NodeError(f"{self.manifest}: {loc}{target}: {message}", input="path")
+
+    # ------------------------------------------------------------------ paths
+
+    def resolve(self, where, rel: str) -> pathlib.Path:
+        """The file a manifest path names, refusing paths that leave the folder."""
+        if rel.startswith(("/", "\\")) or (len(rel) > 1 and rel[1] == ":") or os.path.isabs(rel):
+            raise self.fail(where, f"absolute path {rel!r}: paths must be relative to the capture folder")
+        parts = rel.replace("\\", "/").split("/")
+        if ".." in parts:
+            raise self.fail(where, f"path {rel!r} leaves the capture folder ('..' is not allowed)")
+        path = self.folder.joinpath(*parts)
+        real_root = self.folder.resolve()
+        real = path.resolve()
+        if real != real_root and real_root not in real.parents:
+            raise self.fail(where, f"path {rel!r} leaves the capture folder (a symbolic link points to {real})")
+        if not path.is_file():
+            raise self.fail(where, "file not found", path)
+        return path
+
+    # ------------------------------------------------------------------ geometry
+
+    def to_world(self, points: np.ndarray) -> np.ndarray:
+        """Capture coordinates to mm, Y up."""
+        p = np.asarray(points, np.float64) * self.scale
+        return p @ Z_UP_TO_Y_UP.T if self.rotate else p
+
+    def mesh(self, where, rel: str):
+        from ..mesh import load_mesh
+
+        path = self.resolve(where, rel)
+        usd = path.suffix.lower() in USD_EXTENSIONS
+        units = None if usd else self.units
+        up = None if usd else self.up_axis
+        try:
+            return load_mesh(path, clean=self.clean, units=units, up_axis=up)
+        except NodeError as e:
+            raise self.fail(where, e.reason) from None
+
+    def traces(self, where, rel: str) -> tuple:
+        path = self.resolve(where, rel)
+        data = self.json_file(where, path)
+        if not isinstance(data, list) or not data:
+            raise self.fail(where, "traces must be a non-empty JSON list of 3D polylines [[[x, y, z], ...], ...]", path)
+        out = []
+        for i, line in enumerate(data):
+            try:
+                arr = np.asarray(line, np.float64)
+            except (TypeError, ValueError):
+                arr = np.zeros((0,))
+            if arr.ndim != 2 or arr.shape[1] != 3 or len(arr) < 2:
+                raise self.fail(where, f"[{i}] must be a polyline of at least 2 points [x, y, z]", path)
+            if not np.all(np.isfinite(arr)):
+                raise self.fail(where, f"[{i}] holds a non-finite coordinate", path)
+            out.append(self.to_world(arr))
+        return tuple(out)
+
+    def json_file(self, where, path: pathlib.Path) -> Any:
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise self.fail(where, f"unreadable ({e})", path) from None
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as e:
+            raise self.fail(where, f"not valid JSON (line {e.lineno}, column {e.colno}: {e.msg})", path) from None
+
+    # ------------------------------------------------------------------ views
+
+    def camera_arrays(self, where: list, cam: dict) -> dict:
+        K = np.asarray(cam["K"], np.float64)
+        if K.shape != (3, 3):
+            raise self.fail(where + ["K"], f"must be a 3 x 3 matrix, got shape {K.shape}")
+        if K[0, 0] <= 0 or K[1, 1] <= 0 or np.any(K[1:, 0] != 0) or K[2, 1] != 0 or K[2, 2] != 1:
+            raise self.fail(where + ["K"], "must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
+        dist = np.asarray(cam.get("dist", []), np.float64).reshape(-1)
+        if len(dist) not in (0, 4, 5):
+            raise self.fail(where + ["dist"], f"must hold 4 or 5 coefficients (k1, k2, p1, p2[, k3]), got {len(dist)}")
+        out = {"K": K, "dist": dist}
+        if "R" in cam:
+            R = np.asarray(cam["R"], np.float64)
+            if R.shape != (3, 3):
+                raise self.fail(where + ["R"], f"must be a 3 x 3 matrix, got shape {R.shape}")
+            deviation = float(np.abs(R @ R.T - np.eye(3)).max())
+            det = float(np.linalg.det(R))
+            if deviation > 1e-4 or det < 0:
+                raise self.fail(where + ["R"], f"not a rotation (|R R^T - I| = {deviation:.3g}, det = {det:.3g})")
+            if deviation > 1e-12:  # printed with few digits: take the nearest rotation
+                u, _, vt = np.linalg.svd(R)
+                R = u @ vt
+            t = np.asarray(cam["t"], np.float64).reshape(3) * self.scale
+            if self.rotate:  # X' = M X: x_c = R X + t = (R M^-1) X' + t
+                R = R @ Z_UP_TO_Y_UP.T
+            out.update(R=R, t=t)
+        return out
+
+    def view(self, i: int, doc: dict, landmarks3d: dict) -> tuple[View, float | None]:
+        from .._imageio import read_image, read_pixels
+
+        where = ["views", i]
+        image_path = self.resolve(where + ["image"], doc["image"])
+        try:
+            image = read_image(image_path, source=doc["image"])
+        except HairgraphError as e:
+            raise self.fail(where + ["image"], str(e).replace(f"{image_path}: ", ""), image_path) from None
+        h, w = image.height, image.width
+        mask = None
+        if "mask" in doc:
+            mask_path = self.resolve(where + ["mask"], doc["mask"])
+            try:
+                pixels, _ = read_pixels(mask_path)
+            except HairgraphError as e:
+                raise self.fail(where + ["mask"], str(e).replace(f"{mask_path}: ", ""), mask_path) from None
+            if pixels.shape[:2] != (h, w):
+                raise self.fail(where + ["mask"], f"mask is {pixels.shape[1]} x {pixels.shape[0]} px but the image "
+                                f"{doc['image']} is {w} x {h}", mask_path)
+            colour = pixels[..., :3] if pixels.shape[2] >= 3 else pixels[..., :1]  # alpha is not hair
+            mask = np.any(colour != 0, axis=2)
+        landmarks2d = {name: [float(u), float(v)] for name, (u, v) in doc.get("landmarks", {}).items()}
+        cam_doc = doc.get("camera")
+        if cam_doc is None:
+            if landmarks2d:
+                raise self.fail(where + ["camera"], "a view with 2D landmarks still needs camera.K (the pose is "
+                                "solved from the landmarks, the intrinsics are not)")
+            raise self.fail(where, "a view needs a camera (K, R, t) or camera.K with 2D landmarks")
+        cam = self.camera_arrays(where + ["camera"], cam_doc)
+        for key, size in (("width", w), ("height", h)):
+            if key in cam_doc and cam_doc[key] != size:
+                raise self.fail(where + ["camera", key], f"camera is for a {key} of {cam_doc[key]} px but the image "
+                                f"{doc['image']} has {size} px", image_path)
+        cx, cy = cam["K"][0, 2], cam["K"][1, 2]
+        if not (-0.5 <= cx <= w - 0.5 and -0.5 <= cy <= h - 0.5):
+            raise self.fail(where + ["camera", "K"], f"principal point ({cx:g}, {cy:g}) lies outside the "
+                            f"{w} x {h} image {doc['image']}: the image size disagrees with the camera", image_path)
+        rms = None
+        if "R" in cam:
+            camera = Camera(cam["K"], cam["dist"], cam["R"], cam["t"], w, h)
+        else:
+            if not landmarks2d:
+                raise self.fail(where, "a view needs a camera (K, R, t) or camera.K with 2D landmarks")
+            from ..camera import solve_pnp
+
+            names = sorted(n for n in landmarks2d if n in landmarks3d)
+            X = np.array([landmarks3d[n] for n in names], np.float64).reshape(-1, 3)
+            x = np.array([landmarks2d[n] for n in names], np.float64).reshape(-1, 2)
+            if len(names) < 4:
+                unknown = sorted(set(landmarks2d) - set(landmarks3d))
+                extra = f" ({', '.join(unknown)} have no 3D position in landmarks)" if unknown else ""
+                raise self.fail(where + ["landmarks"], f"solving the camera pose needs at least 4 landmarks known in "
+                                f"3D, got {len(names)}{extra}")
+            try:
+                camera, rms = solve_pnp(cam["K"], cam["dist"], X, x, w, h)
+            except NodeError as e:
+                raise self.fail(where + ["landmarks"], e.reason) from None
+        return View(doc["name"], image, camera, mask, landmarks2d), rms
+
+
+def _first_non_finite(value, path=()):
+    if isinstance(value, float) and not math.isfinite(value):
+        return list(path)
+    if isinstance(value, dict):
+        items = value.items()
+    elif isinstance(value, list):
+        items = enumerate(value)
+    else:
+        return None
+    for k, v in items:
+        found = _first_non_finite(v, path + (k,))
+        if found is not None:
+            return found
+    return None
+
+
+def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
+    """Read a capture folder into a :class:`~hairgraph.nodes.types.Capture` (mm, Y up).
+
+    Parameters
+    ----------
+    folder : path-like
+        The capture folder (or its ``capture.json``).
+    clean : bool
+        Repair the head and shell meshes (:func:`hairgraph.nodes.mesh.clean_mesh`).
+    ctx : Context, optional
+        For progress and log messages.
+
+    Returns
+    -------
+    Capture
+
+    Raises
+    ------
+    NodeError
+        For every problem, naming the file and the field (``views[2].camera.R``): a missing
+        or unreadable file, a manifest that breaks the schema, a bad camera matrix, a view
+        with neither a camera nor landmarks, a path leaving the folder, an image or mask
+        whose size disagrees with its camera or image, a degenerate landmark set.
+
+    Notes
+    -----
+    Paper §2 (the inputs). Lengths are scaled from ``units`` to mm; a Z-up capture is turned
+    by M: (x, y, z) -> (x, z, -y), cameras with it (R' = R M^-1, t' = t). Views with K and
+    2D landmarks but no R, t get their pose from :func:`hairgraph.nodes.camera.solve_pnp`.
+    """
+    import jsonschema
+
+    folder = pathlib.Path(folder)
+    if folder.name == MANIFEST and folder.is_file():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise NodeError(f"{folder}: capture folder not found", input="path")
+    reader = _Reader(folder, clean=clean)
+    if not reader.manifest.is_file():
+        raise NodeError(f"{reader.manifest}: file not found (a capture folder holds a {MANIFEST})", input="path")
+    doc = reader.json_file("(root)", reader.manifest)
+    bad = _first_non_finite(doc)
+    if bad is not None:
+        raise reader.fail(bad, "numbers must be finite (NaN and Infinity are not allowed)")
+    if isinstance(doc, dict) and doc.get("format") not in (None, FORMAT):
+        raise reader.fail(["format"], f"unsupported format {doc.get('format')!r} (this reader knows {FORMAT!r})")
+    validator = jsonschema.Draft202012Validator(capture_schema())
+    error = jsonschema.exceptions.best_match(validator.iter_errors(doc))
+    if error is not None:
+        message = error.message
+        if error.validator == "oneOf" and not error.absolute_path:
+            message = "exactly one of hair_shell (a mesh) and hair_traces (a JSON file of polylines) is required"
+        raise reader.fail(list(error.absolute_path), message)
+
+    reader.units = doc.get("units", "mm")
+    reader.up_axis = doc.get("up_axis", "Y")
+    reader.scale = UNIT_SCALE[reader.units]
+    reader.rotate = reader.up_axis == "Z"
+    names = [v["name"] for v in doc["views"]]
+    for i, n in enumerate(names):
+        if n in names[:i]:
+            raise reader.fail(["views", i, "name"], f"view name {n!r} is used twice")
+    parting = doc.get("parting")
+    if parting is not None and parting["view"] not in names:
+        raise reader.fail(["parting", "view"], f"no view is called {parting['view']!r} (views: {', '.join(names)})")
+
+    landmarks = {n: reader.to_world(np.array(p, np.float64)[None])[0].tolist()
+                 for n, p in doc.get("landmarks", {}).items()}
+
+    head = reader.mesh(["head_mesh"], doc["head_mesh"])
+    shell = reader.mesh(["hair_shell"], doc["hair_shell"]) if "hair_shell" in doc else None
+    traces = reader.traces(["hair_traces"], doc["hair_traces"]) if "hair_traces" in doc else None
+    boundary = reader.to_world(np.array(doc["scalp_boundary"], np.float64))
+
+    views = []
+    for i, vdoc in enumerate(doc["views"]):
+        view, rms = reader.view(i, vdoc, landmarks)
+        if rms is not None:
+            if ctx is not None:
+                ctx.log.info("view %s: pose solved from %d landmarks, RMS reprojection error %.3f px",
+                             view.name, len(view.landmarks), rms)
+        views.append(view)
+        if ctx is not None:
+            ctx.progress(i + 1, len(doc["views"]), f"view {view.name}")
+    stroke = np.array(parting["stroke"], np.float64) if parting else np.zeros((0, 2))
+    return Capture(tuple(views), head, shell, traces, boundary, parting["view"] if parting else "", stroke,
+                   landmarks)
+

@@ -1,0 +1,140 @@
+"""Writing a capture folder (contracts.md, ``hairgraph.capture/1``), in mm and Y up."""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import re
+import tempfile
+
+import numpy as np
+
+from hairgraph import Files, NodeError
+
+from ..types import Capture
+from ._load import FORMAT, MANIFEST
+
+__all__ = ["capture_files", "write_capture", "IMAGE_FORMATS", "MESH_FORMATS"]
+
+#: image_format -> (extension, pixel type written). Linear (float) images always go to EXR.
+IMAGE_FORMATS = {"png": (".png", "uint8"), "tif": (".tif", "uint16"), "exr": (".exr", "float")}
+MESH_FORMATS = ("obj", "ply", "off", "stl")
+
+
+def _safe_stem(name: str, taken: set) -> str:
+    stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "view"
+    out, k = stem, 2
+    while out.lower() in taken:
+        out = f"{stem}_{k}"
+        k += 1
+    taken.add(out.lower())
+    return out
+
+
+def _floats(a) -> list:
+    return np.asarray(a, np.float64).tolist()
+
+
+def capture_files(capture: Capture, *, image_format: str = "png", mesh_format: str = "obj") -> Files:
+    """The files of a capture folder holding ``capture``, as :class:`~hairgraph.Files`.
+
+    Parameters
+    ----------
+    capture : Capture
+        The capture (mm, Y up).
+    image_format : {"png", "tif", "exr"}
+        Photographs in sRGB go to 8-bit PNG, 16-bit TIFF or 32-bit float EXR; linear images
+        always go to float EXR (the reader takes float files as linear), so a capture read
+        back has the same pixels and colour spaces. PNG is exact for 8-bit sources.
+    mesh_format : {"obj", "ply", "off", "stl"}
+        Format of ``head`` and ``shell`` (OBJ, PLY and OFF keep float64 positions exactly).
+
+    Returns
+    -------
+    Files
+        ``capture.json``, ``head.<ext>``, ``shell.<ext>`` or ``traces.json``, and per view
+        ``<name>.<ext>`` and ``<name>_mask.png`` (hair = 255, 8-bit grey).
+
+    Examples
+    --------
+    >>> files = capture_files(capture)  # doctest: +SKIP
+    >>> "capture.json" in files.names  # doctest: +SKIP
+    True
+    """
+    from .._imageio import encode_image
+    from ..mesh import mesh_bytes
+
+    if image_format not in IMAGE_FORMATS:
+        raise NodeError(f"image_format must be one of {sorted(IMAGE_FORMATS)}, got {image_format!r}",
+                        input="image_format")
+    if mesh_format not in MESH_FORMATS:
+        raise NodeError(f"mesh_format must be one of {list(MESH_FORMATS)}, got {mesh_format!r}", input="mesh_format")
+    if (capture.shell is None) == (capture.traces is None):
+        raise NodeError("a capture holds exactly one of a shell mesh and traces", input="capture")
+    files: dict[str, bytes] = {}
+    doc: dict = {"format": FORMAT, "units": "mm", "up_axis": "Y"}
+    doc["head_mesh"] = f"head.{mesh_format}"
+    files[doc["head_mesh"]] = mesh_bytes(capture.head, mesh_format)
+    if capture.shell is not None:
+        doc["hair_shell"] = f"shell.{mesh_format}"
+        files[doc["hair_shell"]] = mesh_bytes(capture.shell, mesh_format)
+    else:
+        doc["hair_traces"] = "traces.json"
+        files["traces.json"] = (json.dumps([_floats(t) for t in capture.traces]) + "\n").encode()
+    doc["scalp_boundary"] = _floats(capture.scalp_boundary)
+    if capture.parting_view:
+        doc["parting"] = {"view": capture.parting_view, "stroke": _floats(capture.parting_stroke)}
+    if capture.landmarks:
+        doc["landmarks"] = {str(k): _floats(v) for k, v in capture.landmarks.items()}
+    views = []
+    taken = {"capture", "head", "shell", "traces"}
+    for view in capture.views:
+        stem = _safe_stem(view.name, taken)
+        img = view.image
+        ext, dtype = IMAGE_FORMATS["exr" if img.colorspace == "linear" else image_format]
+        entry: dict = {"name": view.name, "image": stem + ext}
+        files[entry["image"]] = encode_image(img.pixels, ext, dtype=dtype)
+        if view.mask is not None:
+            mask = np.asarray(view.mask, bool)
+            if mask.shape != (img.height, img.width):
+                raise NodeError(f"view {view.name!r}: mask is {mask.shape[::-1]} px, image {img.width} x {img.height}",
+                                input="capture")
+            entry["mask"] = f"{stem}_mask.png"
+            files[entry["mask"]] = encode_image(mask.astype(np.float32), ".png", dtype="uint8")
+        c = view.camera
+        if (c.width, c.height) != (img.width, img.height):
+            raise NodeError(f"view {view.name!r}: camera is {c.width} x {c.height} px, image {img.width} x {img.height}",
+                            input="capture")
+        entry["camera"] = {"K": _floats(c.K), "dist": _floats(c.dist), "R": _floats(c.R), "t": _floats(c.t),
+                           "width": int(c.width), "height": int(c.height)}
+        if view.landmarks:
+            entry["landmarks"] = {str(k): _floats(v) for k, v in view.landmarks.items()}
+        views.append(entry)
+    doc["views"] = views
+    files[MANIFEST] = (json.dumps(doc, indent=2) + "\n").encode()
+    return Files.from_mapping(files)
+
+
+def write_capture(capture: Capture, folder, *, image_format: str = "png", mesh_format: str = "obj") -> pathlib.Path:
+    """Write ``capture`` as a capture folder (see :func:`capture_files`); each file is written
+    atomically. Returns the folder.
+
+    Examples
+    --------
+    >>> write_capture(capture, "out/capture")  # doctest: +SKIP
+    PosixPath('out/capture')
+    """
+    folder = pathlib.Path(folder)
+    for name, data in capture_files(capture, image_format=image_format, mesh_format=mesh_format).items():
+        path = folder / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    return folder
