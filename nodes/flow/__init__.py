@@ -1,0 +1,12 @@
+"""3D flow: strokes lifted onto the shell, the flow voxels of the hair region (paper §4.2-§4.3).
+
+Nodes: ``flow.orient_strokes`` (strokes run away from the parting, §4.2),
+``flow.lift_to_shell`` (2D strokes -> 3D samples on the shell), ``flow.surface_voxels``
+(eq 6 on the shell-surface voxels) and ``flow.propagate_inward`` (every hair voxel).
+"""
+
+from ._lift import lift_to_shell, lift_view, stroke_directions, surface_normals
+from ._voxels import propagate_inward, surface_voxels
+
+__all__ = ["lift_to_shell", "surface_voxels", "propagate_inward", "lift_view", "stroke_directions",
+           "surface_normals"]
