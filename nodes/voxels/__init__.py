@@ -16,6 +16,6 @@ Helpers
 """
 
 from ._region import hair_region, head_center
-from ._solid import boundary_loops, capped_triangles, inside_mesh, voxelize_solid
+from ._solid import capped_triangles, inside_mesh, voxelize_solid
 
-__all__ = ["hair_region", "head_center", "inside_mesh", "voxelize_solid", "capped_triangles", "boundary_loops"]
+__all__ = ["hair_region", "head_center", "inside_mesh", "voxelize_solid", "capped_triangles"]

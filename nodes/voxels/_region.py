@@ -88,7 +88,8 @@ def hair_region(head: Mesh, shell: Mesh, scalp: SurfaceRegion | None = None, *,
         Outward normal per hair voxel: ``"center"`` the unit vector from the head centre
         (paper §6.2, N(i,j,k)); ``"distance"`` the gradient of the Euclidean distance to the
         head (points straight away from the nearest scalp; falls back to ``"center"`` where
-        the gradient vanishes).
+        the gradient vanishes). On grids over 4 M voxels the distance field is computed on
+        every second voxel.
     margin : int
         Voxels of empty border around the shell's bounding box (at least 1, so that every
         shell-side voxel has an outside neighbour).
@@ -119,8 +120,9 @@ def hair_region(head: Mesh, shell: Mesh, scalp: SurfaceRegion | None = None, *,
         raise NodeError(f"the scalp region masks {len(scalp.faces)} faces but the head has {len(head.faces)}: "
                         "it must be a region of this head mesh", input="scalp")
     lo, hi = shell.bounds()
-    origin = lo - margin * edge
-    shape = tuple(int(s) for s in np.ceil((hi - lo) / edge).astype(int) + 1 + 2 * margin)
+    # the shell's bounding box falls on voxel faces, not on voxel centres
+    origin = lo - (margin - 0.5) * edge
+    shape = tuple(int(s) for s in np.maximum(np.ceil((hi - lo) / edge - 1e-9), 1).astype(int) + 2 * margin)
     if np.prod(shape, dtype=np.float64) > 2.0e9:
         raise NodeError(f"a grid of {shape} voxels is too large; raise the voxel edge", input="edge")
     ctx.progress(0, 4, "voxelising the shell")
@@ -132,44 +134,52 @@ def hair_region(head: Mesh, shell: Mesh, scalp: SurfaceRegion | None = None, *,
         raise NodeError("no voxel lies inside the shell and outside the head (is the shell around the head?)",
                         input="shell")
     ctx.progress(2, 4, "labelling")
-    labels = np.zeros(shape, np.uint8)
-    labels[hair] = VOXEL_HAIR
-    labels[in_head] |= VOXEL_HEAD
-    labels[hair & _six_neighbour_any(~in_shell)] |= VOXEL_SURFACE
+    labels = hair.view(np.uint8) * np.uint8(VOXEL_HAIR) | in_head.view(np.uint8) * np.uint8(VOXEL_HEAD)
+    labels |= (hair & _six_neighbour_any(~in_shell)).view(np.uint8) * np.uint8(VOXEL_SURFACE)
     scalp_side = hair & _six_neighbour_any(in_head)
     if scalp is not None:
-        idx = np.argwhere(scalp_side)
-        pts, owner = _surface_samples(head, np.arange(len(head.faces)), edge)
         from scipy.spatial import cKDTree
 
+        idx = np.argwhere(scalp_side)
+        pts, owner = _surface_samples(head, np.arange(len(head.faces)), edge)
         _, nearest = cKDTree(pts).query(origin + edge * idx)
         keep = np.asarray(scalp.faces, bool)[owner[nearest]]
         scalp_side = np.zeros_like(scalp_side)
         scalp_side[tuple(idx[keep].T)] = True
-    labels[scalp_side] |= VOXEL_SCALP
+    labels |= scalp_side.view(np.uint8) * np.uint8(VOXEL_SCALP)
     del in_shell, scalp_side
     ctx.progress(3, 4, "normals")
     center = head_center(head)
-    hidx = np.nonzero(hair)
-    pos = np.stack([origin[a] + edge * hidx[a] for a in range(3)], 1)
-    n = pos - center
+    # the vector from the head centre, per axis, broadcast over the grid (float32: 22 M voxels)
+    axes = [(origin[a] + edge * np.arange(shape[a]) - center[a]).astype(np.float32) for a in range(3)]
+    axes = [axes[0][:, None, None], axes[1][None, :, None], axes[2][None, None, :]]
+    normal_grid = np.empty(shape + (3,), np.float32)
+    for a in range(3):
+        normal_grid[..., a] = axes[a]
     if normals == "distance":
         from scipy.ndimage import distance_transform_edt
 
-        dist = distance_transform_edt(~in_head, sampling=edge).astype(np.float32)
-        grad = np.zeros_like(n)
+        # on big grids the distance field is taken on every second voxel: directions vary
+        # slowly, and the transform would otherwise cost several times the rest
+        step = 2 if np.prod(shape, dtype=np.float64) > 4e6 else 1
+        sub = in_head[::step, ::step, ::step]
+        dist = distance_transform_edt(~sub, sampling=edge * step).astype(np.float32)
+        hidx = np.nonzero(hair)
+        cidx = [h // step for h in hidx]
+        grad = np.empty((len(hidx[0]), 3), np.float32)
         for a in range(3):
-            up = [h.copy() for h in hidx]
-            dn = [h.copy() for h in hidx]
-            up[a] = np.minimum(up[a] + 1, shape[a] - 1)
-            dn[a] = np.maximum(dn[a] - 1, 0)
+            up = list(cidx)
+            dn = list(cidx)
+            up[a] = np.minimum(cidx[a] + 1, sub.shape[a] - 1)
+            dn[a] = np.maximum(cidx[a] - 1, 0)
             grad[:, a] = dist[tuple(up)] - dist[tuple(dn)]
+        del dist
         ok = np.linalg.norm(grad, axis=1) > 1e-6 * edge
-        n[ok] = grad[ok]
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-    normal_grid = np.zeros(shape + (3,), np.float32)
-    normal_grid[hidx] = n.astype(np.float32)
+        sel = tuple(h[ok] for h in hidx)
+        normal_grid[sel] = grad[ok]
+    length = np.sqrt(np.einsum("...i,...i->...", normal_grid, normal_grid))
+    inv = np.divide(1.0, length, out=np.zeros_like(length), where=hair & (length > 0))
+    normal_grid *= inv[..., None]
     ctx.progress(4, 4, "done")
     return VoxelGrid(origin=origin.astype(np.float64), edge=float(edge), labels=labels,
                      normals=normal_grid, center=np.asarray(center, np.float64))

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..types import Mesh
 
-__all__ = ["capped_triangles", "voxelize_solid", "inside_mesh", "boundary_loops"]
+__all__ = ["capped_triangles", "voxelize_solid", "inside_mesh"]
 
 # Ray offset in grid units: irrational-looking, far below any tolerance a user cares about.
 _RAY_SHIFT = np.array([1.2345678912e-5 * np.sqrt(2.0), 0.98765432198e-5 * np.sqrt(3.0)])
@@ -37,10 +37,12 @@ def _welded(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return v[first], f[keep]
 
 
-def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
+def _boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
     """The boundary loops of a triangle mesh, as arrays of vertex indices.
 
-    A boundary half-edge (a, b) is one whose edge {a, b} belongs to exactly one face; loops
+    Unlike :func:`hairgraph.nodes.mesh.boundary_loops` (which matches half-edges by
+    direction), an edge counts as boundary only when exactly one face uses it, whatever the
+    faces' winding, so an inconsistently wound closed mesh gets no caps. Loops
     follow the half-edges in the direction of their faces' winding. Non-manifold boundary
     vertices (two loops touching) are split arbitrarily but every boundary half-edge ends
     up in exactly one loop.
@@ -84,7 +86,7 @@ def capped_triangles(mesh: Mesh) -> np.ndarray:
     """
     v, f = _welded(mesh)
     tris = [v[f]]
-    for loop in boundary_loops(f):
+    for loop in _boundary_loops(f):
         apex = v[loop].mean(axis=0)
         a, b = v[loop], v[np.roll(loop, -1)]
         # the boundary half-edge a->b belongs to a face wound a->b; the cap must use b->a
