@@ -55,8 +55,8 @@ class _Reader:
 
     def fail(self, where, message: str, file: pathlib.Path | str | None = None) -> NodeError:
         loc = pointer(where) if not isinstance(where, str) else where
-        target = f" ({file})" if file is not None else ""
-        return NodeError(f"{self.manifest}: {loc}{target}: {message}", input="path")
+        target = f" {file}:" if file is not None else ""
+        return NodeError(f"{self.manifest}: {loc}:{target} {message}", input="path")
 
     # ------------------------------------------------------------------ paths
 
@@ -213,6 +213,23 @@ class _Reader:
         return View(doc["name"], image, camera, mask, landmarks2d), rms
 
 
+def _schema_message(error) -> str:
+    """A schema violation in words a user can act on."""
+    schema, instance = error.schema, error.instance
+    if error.validator == "oneOf" and not error.absolute_path:
+        return "exactly one of hair_shell (a mesh) and hair_traces (a JSON file of polylines) is required"
+    if error.validator in ("minItems", "maxItems") and isinstance(schema, dict) and "prefixItems" in schema:
+        n = len(schema["prefixItems"])
+        shape = f"a {n} x 3 matrix of numbers" if all("$ref" in p for p in schema["prefixItems"]) else f"{n} numbers"
+        return f"must be {shape}, got {json.dumps(instance)}"
+    if error.validator == "additionalProperties" and isinstance(instance, dict):
+        known = list(schema.get("properties", {}))
+        extra = sorted(k for k in instance if k not in known and not k.startswith("x-"))
+        return (f"unknown propert{'y' if len(extra) == 1 else 'ies'} {', '.join(map(repr, extra))} (known: "
+                f"{', '.join(known)}; names starting with 'x-' are free)")
+    return error.message
+
+
 def _first_non_finite(value, path=()):
     if isinstance(value, float) and not math.isfinite(value):
         return list(path)
@@ -278,10 +295,7 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     validator = jsonschema.Draft202012Validator(capture_schema())
     error = jsonschema.exceptions.best_match(validator.iter_errors(doc))
     if error is not None:
-        message = error.message
-        if error.validator == "oneOf" and not error.absolute_path:
-            message = "exactly one of hair_shell (a mesh) and hair_traces (a JSON file of polylines) is required"
-        raise reader.fail(list(error.absolute_path), message)
+        raise reader.fail(list(error.absolute_path), _schema_message(error))
 
     reader.units = doc.get("units", "mm")
     reader.up_axis = doc.get("up_axis", "Y")
