@@ -17,7 +17,7 @@ from hairgraph import port_type
 
 __all__ = [
     "Image", "Camera", "View", "Mesh", "Capture", "SurfaceRegion", "Polyline3D", "Strokes2D",
-    "OrientationMap", "VoxelGrid", "FlowField", "FlowSamples", "Follicles", "Strands",
+    "OrientationMap", "VoxelGrid", "FlowField", "FlowSamples", "Follicles", "Strands", "HeadModel",
     "VOXEL_HAIR", "VOXEL_SURFACE", "VOXEL_SCALP", "VOXEL_HEAD",
 ]
 
@@ -379,3 +379,24 @@ class Strands:
         last[o[1:] - 1] = True
         starts = np.flatnonzero(~last)
         return self.points[starts], self.points[starts + 1]
+
+
+@port_type("HeadModel")
+@dataclasses.dataclass(frozen=True)
+class HeadModel:
+    """A head with what a groom needs (synthetic.head): the closed ``mesh``, the follicle
+    region as a closed loop ``scalp_boundary`` (N, 3) and a face mask ``scalp_faces`` (M,)
+    bool over the mesh, 3D ``landmarks`` (name -> [x, y, z] mm), a ``parting`` polyline
+    (P, 3) on the scalp, the skull ``center`` (3,), and the signed distance to the surface
+    ``sdf`` (X, Y, Z) float32 mm (negative inside), sample (i, j, k) at
+    ``sdf_origin + sdf_edge * (i, j, k)``."""
+
+    mesh: Mesh
+    scalp_boundary: np.ndarray
+    scalp_faces: np.ndarray
+    landmarks: dict
+    parting: np.ndarray
+    center: np.ndarray
+    sdf: np.ndarray
+    sdf_origin: np.ndarray
+    sdf_edge: float

@@ -1,0 +1,147 @@
+"""The synthetic family's nodes: a head, a groom on it, and a capture of both."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, NamedTuple
+
+import numpy as np
+
+from hairgraph import Context, Files, NodeError, Range, node
+
+from ..types import Capture, HeadModel, Mesh, Polyline3D, Strands
+
+__all__ = ["head", "groom", "HeadOutputs", "GroomOutputs", "SyntheticCaptureOutputs"]
+
+
+class HeadOutputs(NamedTuple):
+    head: HeadModel
+    mesh: Mesh
+    scalp_boundary: Polyline3D
+    parting: Polyline3D
+
+
+class GroomOutputs(NamedTuple):
+    strands: Strands
+    parting: Polyline3D
+
+
+class SyntheticCaptureOutputs(NamedTuple):
+    capture: Capture
+    files: Files
+
+
+@node("synthetic.head", version=1)
+def head(*, parting: Literal["centre", "side"] = "centre",
+         scale: Annotated[float, Range(0.5, 2.0)] = 1.0,
+         resolution: Annotated[float, Range(0.5, 5.0)] = 2.0,
+         triangles: Annotated[int, Range(2000, 500000)] = 30000,
+         ctx: Context) -> HeadOutputs:
+    """A procedural head: skull, face and ears with a follicle region, landmarks and a parting.
+
+    Parameters
+    ----------
+    parting : {"centre", "side"}
+        Where the parting runs: along the midline from the forehead to the crown, or 17
+        degrees to the subject's left (+X).
+    scale : float
+        Size factor; 1.0 is an adult head of about 150 x 230 x 200 mm (ears excluded).
+    resolution : float
+        Marching-cubes grid spacing (mm), also the spacing of the signed distance field.
+    triangles : int
+        Triangle count the mesh is decimated to.
+
+    Returns
+    -------
+    HeadOutputs
+        ``head`` (the bundle a groom needs), ``mesh`` (closed, outward normals, mm, Y up,
+        face toward +Z), ``scalp_boundary`` (the closed hairline loop: forehead, temples,
+        above and behind the ears, nape) and ``parting`` (on the scalp, front to back).
+
+    Notes
+    -----
+    The surface is the zero set of blended ellipsoids (an implicit function), meshed with
+    marching cubes and decimated by quadric edge collapse. Landmarks (``left_eye_outer``,
+    ``left_eye_inner``, the same ``right_*``, ``nose_tip``, ``left_mouth_corner``,
+    ``right_mouth_corner``, ``chin``, ``left_ear``, ``right_ear``) are exact points of the
+    implicit surface; the subject's left is +X.
+
+    Examples
+    --------
+    >>> out = head(triangles=8000)  # doctest: +SKIP
+    >>> sorted(out.head.landmarks)[:2]  # doctest: +SKIP
+    ['chin', 'left_ear']
+    """
+    from ._head import build_head
+
+    ctx.log.info("building the head (grid %.1f mm)", resolution)
+    model = build_head(scale=scale, parting=parting, resolution=resolution, triangles=triangles)
+    return HeadOutputs(model, model.mesh, Polyline3D(model.scalp_boundary, closed=True),
+                       Polyline3D(model.parting, closed=False))
+
+
+@node("synthetic.groom", version=1)
+def groom(head: HeadModel, *, parting: Literal["head", "centre", "side"] = "head",
+          length: Annotated[float, Range(20.0, 1000.0)] = 250.0,
+          waviness: Annotated[float, Range(0.0, 20.0)] = 1.5,
+          volume: Annotated[float, Range(1.0, 60.0)] = 20.0,
+          count: Annotated[int, Range(1, 500000)] = 23000,
+          points: Annotated[int, Range(4, 2000)] = 200,
+          color: tuple[float, float, float] = (0.13, 0.07, 0.035),
+          seed: int = 0, ctx: Context) -> GroomOutputs:
+    """Ground-truth hair grown on a synthetic head, with exact strands.
+
+    Parameters
+    ----------
+    head : HeadModel
+        The head (``synthetic.head``).
+    parting : {"head", "centre", "side"}
+        The parting the hair flows away from: the head's own, or a centre or side parting
+        made on this head.
+    length : float
+        Mean strand length (mm); each strand varies by about 7%.
+    waviness : float
+        Wave amplitude (mm), wavelength 30 mm; 0 is straight hair.
+    volume : float
+        Hair thickness mu (mm): strands rooted at the parting lie this far outside the
+        head, those rooted at the hairline next to it.
+    count : int
+        Number of strands (23,000 as the paper's figure 11).
+    points : int
+        Points per strand (root first), evenly spaced along it.
+    color : tuple of float
+        Mean linear RGB hair colour; each strand varies around it.
+    seed : int
+        Random seed: the same seed gives bit-identical strands.
+
+    Returns
+    -------
+    GroomOutputs
+        ``strands`` (in follicle order: by distance to the parting; ``layers`` from eq 7
+        with L = 2 mu / 1 mm, eq 11) and ``parting`` (the 3D parting used).
+
+    Notes
+    -----
+    Paper §5-§6 inspire the layering: strands rooted near the parting are grown outermost.
+    No strand point lies inside the head (each keeps at least 1 mm outside its surface).
+
+    Examples
+    --------
+    >>> h = head()  # doctest: +SKIP
+    >>> g = groom(h.head, count=500)  # doctest: +SKIP
+    >>> len(g.strands)  # doctest: +SKIP
+    500
+    """
+    from ._groom import grow_groom
+
+    if parting == "head":
+        curve = np.asarray(head.parting, np.float64)
+    else:
+        from ._head import parting_on_head
+
+        curve = parting_on_head(head, parting)
+    if len(curve) < 2:
+        raise NodeError("the head has no parting polyline", input="head")
+    strands = grow_groom(head, curve, count=count, length=length, waviness=waviness, volume=volume,
+                         seed=seed, points=points, color=color,
+                         progress=lambda done, total, msg: ctx.progress(done, total, msg))
+    return GroomOutputs(strands, Polyline3D(curve, closed=False))
