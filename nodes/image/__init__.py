@@ -1,0 +1,20 @@
+"""2D hair observations from the photographs: the paper's strokes (§4.1) and Gabor
+orientation fields (beyond the paper).
+
+Seed path, one node per step on a single :class:`~hairgraph.nodes.types.Image` (binary
+images are single-channel 0/1 float Images): ``image.prewitt_edges`` (eq 1-2, one-sided),
+``image.ptile_threshold`` (eq 3-4), ``image.thin`` (Hilditch), ``image.remove_crossings``
+(eq 5), ``image.remove_small_regions`` (theta), ``image.extract_strokes``; and the chain over
+all views of a capture, ``image.strokes``. Every node also returns debug pictures (Files).
+"""
+
+from ._extract import polyline_tangents
+from ._mask import view_hair_mask
+from ._nodes import (BinaryOutputs, EdgeOutputs, SkeletonOutputs, StrokeOutputs, extract_strokes, prewitt_edges,
+                     ptile_threshold, remove_crossings, remove_small_regions, strokes, thin)
+
+__all__ = [
+    "prewitt_edges", "ptile_threshold", "thin", "remove_crossings", "remove_small_regions", "extract_strokes",
+    "strokes", "EdgeOutputs", "BinaryOutputs", "SkeletonOutputs", "StrokeOutputs", "polyline_tangents",
+    "view_hair_mask",
+]
