@@ -312,6 +312,9 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     landmarks = {n: reader.to_world(np.array(p, np.float64)[None])[0].tolist()
                  for n, p in doc.get("landmarks", {}).items()}
 
+    for i, vdoc in enumerate(doc["views"]):  # cheap checks first, before meshes and images load
+        if "camera" in vdoc:
+            reader.camera_arrays(["views", i, "camera"], vdoc["camera"])
     head = reader.mesh(["head_mesh"], doc["head_mesh"])
     shell = reader.mesh(["hair_shell"], doc["hair_shell"]) if "hair_shell" in doc else None
     traces = reader.traces(["hair_traces"], doc["hair_traces"]) if "hair_traces" in doc else None

@@ -147,7 +147,8 @@ def _orient_coherently(f: np.ndarray, n_vertices: int) -> np.ndarray:
     np.minimum.at(roots, part, np.arange(m))
     for root in roots:
         order, pred = breadth_first_order(graph, int(root), directed=False, return_predecessors=True)
-        child, parent = order[1:], pred[order[1:]]
+        child = order[1:].astype(np.int64)  # csgraph returns int32: keys below would overflow
+        parent = pred[order[1:]].astype(np.int64)
         k = np.searchsorted(sorted_key, np.minimum(child, parent) * m + np.maximum(child, parent))
         inconsistent = sorted_inconsistent[k].tolist()
         # breadth-first order visits a parent before its children

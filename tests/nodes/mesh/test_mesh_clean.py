@@ -102,3 +102,17 @@ def test_cgal_head_is_repaired_outward(cgal_head_off, tmp_path):
     again = load(path=write_mesh(head, tmp_path / "head.ply"))
     np.testing.assert_array_equal(again.faces, head.faces)
     np.testing.assert_array_equal(again.vertices, head.vertices)
+
+
+def test_large_scrambled_mesh_is_oriented():
+    """More faces than 2**31 squared-index keys allow in int32 (a past overflow)."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.create_sphere(radius=100.0, subdiv=6)
+    v, f = ms.current_mesh().vertex_matrix(), ms.current_mesh().face_matrix().copy()
+    assert len(f) > 46341
+    flip = np.random.default_rng(3).random(len(f)) < 0.5
+    f[flip] = f[flip][:, ::-1]
+    c = clean_mesh(mesh_from_arrays(v, f))
+    assert _outward_fraction(c, 0) == 1.0
