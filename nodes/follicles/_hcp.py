@@ -1,0 +1,116 @@
+"""Follicles by hexagonal close packing (paper §5.1)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hairgraph import NodeError
+from hairgraph.nodes.types import Follicles, SurfaceRegion
+
+from ._surface import closest_points, interpolate_normals
+
+__all__ = ["hcp_lattice", "hcp_points", "region_area"]
+
+_SQRT3 = np.sqrt(3.0)
+_LAYER = np.sqrt(2.0 / 3.0)  # distance between HCP layers, in sphere diameters
+
+
+def hcp_lattice(lo: np.ndarray, hi: np.ndarray, spacing: float) -> np.ndarray:
+    """Centres (N, 3) of spheres of diameter ``spacing`` in hexagonal close packing filling
+    the box [lo, hi]; layers ABAB... stacked along Y (the head's up axis)."""
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    r = 0.5 * spacing
+    ny = int(np.ceil((hi[1] - lo[1]) / (_LAYER * spacing))) + 1
+    nx = int(np.ceil((hi[0] - lo[0]) / spacing)) + 2
+    nz = int(np.ceil((hi[2] - lo[2]) / (_SQRT3 * r))) + 2
+    i, j = np.meshgrid(np.arange(nx), np.arange(nz), indexing="ij")
+    out = []
+    for k in range(ny):  # (Wikipedia's HCP coordinates, with its z as our Y)
+        x = (2 * i + ((j + k) % 2)) * r
+        z = _SQRT3 * (j + (k % 2) / 3.0) * r
+        y = np.full(x.shape, _LAYER * spacing * k)
+        out.append(np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1))
+    return np.concatenate(out) + lo - [r, 0, r]
+
+
+def region_area(region: SurfaceRegion) -> float:
+    tri = region.mesh.vertices[region.mesh.faces[np.asarray(region.faces, bool)]]
+    return float(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+
+
+def hcp_points(region: SurfaceRegion, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Follicle positions and normals for one spacing (see :func:`hcp` for the rule)."""
+    from scipy.spatial import cKDTree
+
+    mesh = region.mesh
+    inside = np.asarray(region.faces, bool)
+    tri = mesh.vertices[mesh.faces[inside]]
+    lo, hi = tri.reshape(-1, 3).min(axis=0) - spacing, tri.reshape(-1, 3).max(axis=0) + spacing
+    lattice = hcp_lattice(lo, hi, spacing)
+    touch = spacing / np.sqrt(6.0)  # half the layer distance: each surface point claimed once
+    # cheap prefilter: near a densely sampled region surface, then exact distances
+    step = max(0.5 * spacing, 1e-3)
+    samples = _surface_samples(tri, step)
+    dist, _ = cKDTree(samples).query(lattice, distance_upper_bound=touch + step)
+    near = lattice[np.isfinite(dist)]
+    if len(near) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    q, face, bary, d = closest_points(mesh, near)
+    keep = (d <= touch) & inside[face]
+    return q[keep], interpolate_normals(mesh, face[keep], bary[keep])
+
+
+def _surface_samples(tri: np.ndarray, step: float) -> np.ndarray:
+    """Points on triangles (T, 3, 3) no farther than ``step`` from any surface point."""
+    edge = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+    m = np.maximum(1, np.ceil(edge / step)).astype(np.int64)
+    out = [tri.mean(axis=1), tri.reshape(-1, 3)]
+    for level in np.unique(m):
+        sel = tri[m == level]
+        a, b = np.meshgrid(np.arange(level + 1), np.arange(level + 1), indexing="ij")
+        ok = a + b <= level
+        u, v = a[ok] / level, b[ok] / level
+        w = 1 - u - v
+        pts = (w[None, :, None] * sel[:, None, 0] + u[None, :, None] * sel[:, None, 1]
+               + v[None, :, None] * sel[:, None, 2])
+        out.append(pts.reshape(-1, 3))
+    return np.concatenate(out)
+
+
+def hcp_follicles(region: SurfaceRegion, spacing: float | None, count: int | None, log=None) -> Follicles:
+    if not np.any(region.faces):
+        raise NodeError("the follicle region has no faces", input="region")
+    if count is None:
+        pos, nrm = hcp_points(region, float(spacing))
+    else:
+        area = region_area(region)
+        s = np.sqrt(2.0 * area / (_SQRT3 * count))  # hexagonal packing of `count` on the area
+        best = None
+        for _ in range(8):  # count ~ 1 / s^2; a few secant-like updates
+            pos, nrm = hcp_points(region, s)
+            if best is None or abs(len(pos) - count) < abs(len(best[0]) - count) or \
+                    (len(best[0]) < count <= len(pos)):
+                best = (pos, nrm, s)
+            if len(pos) >= count and len(pos) <= 1.01 * count:
+                break
+            s *= np.sqrt(max(len(pos), 1) / count) * (0.998 if len(pos) < count else 1.0)
+        pos, nrm, s = best
+        if len(pos) > count:  # drop the surplus evenly over the lattice order
+            pos, nrm = pos[_even_subset(len(pos), count)], nrm[_even_subset(len(pos), count)]
+        if log is not None:
+            log.info("hcp: %d follicles at spacing %.4g mm (target count %d)", len(pos), s, count)
+    if len(pos) == 0:
+        raise NodeError("no lattice sphere touches the follicle region: spacing too large?", input="spacing")
+    n = len(pos)
+    return Follicles(positions=pos.astype(np.float32), normals=nrm.astype(np.float32),
+                     ids=np.arange(n, dtype=np.int32), layers=np.zeros(n, np.int32),
+                     distance=np.full(n, np.nan, np.float32))
+
+
+def _even_subset(n: int, k: int) -> np.ndarray:
+    """k of n indices spread evenly (the dropped ones are spread too)."""
+    drop = np.unique(np.floor((np.arange(n - k) + 0.5) * n / (n - k)).astype(np.int64))
+    keep = np.ones(n, bool)
+    keep[drop] = False
+    idx = np.flatnonzero(keep)
+    return idx[:k]
