@@ -215,10 +215,14 @@ def orient_outward(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
     m = len(f)
+    # faces sharing a vertex are in the same part: components of the face-vertex graph
     rows = np.repeat(np.arange(m), 3)
-    graph = coo_matrix((np.ones(3 * m), (rows, f.reshape(-1))), shape=(m, len(v))).tocsr()
-    # faces sharing a vertex are in the same part
-    n_parts, part = connected_components(graph @ graph.T, directed=False)
+    n = m + len(v)
+    graph = coo_matrix((np.ones(3 * m, np.int8), (rows, m + f.reshape(-1))), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    _, part = np.unique(label[:m], return_inverse=True)
+    part = part.reshape(-1)
+    n_parts = int(part.max()) + 1 if m else 0
     p = v[f]
     area_w = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
     weights = np.maximum(area_w, 1e-300)
