@@ -1,9 +1,15 @@
 """Rasterising meshes and rendering strands through capture cameras.
 
-``rasterize_mesh`` is a z-buffer rasteriser other families use (depth, face and world
-position per pixel). The strand renderer and its nodes are added to this family's API below.
+Plain functions for other families: :func:`rasterize_mesh` (a z-buffer rasteriser: depth,
+face and world position per pixel, :class:`Raster`) and :func:`render_strands` (a groom and
+its head as a linear RGBA image). Nodes: ``render.strands`` (:func:`strands`) and
+``render.contact_sheet`` (:func:`contact_sheet`). OpenCL (``strands.cl``) is loaded only
+when a render runs.
 """
 
+from ._nodes import RenderOutputs, contact_sheet, strands
 from ._raster import Raster, rasterize_mesh
+from ._strands import DEFAULT_LIGHTS, render_strands
 
-__all__ = ["Raster", "rasterize_mesh"]
+__all__ = ["Raster", "rasterize_mesh", "render_strands", "DEFAULT_LIGHTS", "RenderOutputs", "strands",
+           "contact_sheet"]

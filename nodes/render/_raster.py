@@ -211,5 +211,6 @@ def rasterize_mesh(mesh: Mesh, camera: Camera) -> Raster:
         zc[bad] = interp[bad]
         xc = rays * zc[:, None]
         depth[pix] = zc.astype(np.float32)
-        position[pix] = ((xc - camera.t) @ camera.R).astype(np.float32)
+        # R^T (x_c - t) per row; einsum because BLAS is slow on tall (N, 3) products under load
+        position[pix] = np.einsum("ij,jk->ik", xc - camera.t, camera.R).astype(np.float32)
     return Raster(depth.reshape(H, W), face.reshape(H, W), position.reshape(H, W, 3))
