@@ -41,8 +41,9 @@ def load_mesh(path, *, clean: bool = True, units: str | None = None, up_axis: st
     ----------
     path : path-like
         An OBJ, PLY, STL or OFF file (read with pymeshlab; polygons are triangulated) or a
-        USD layer (``.usd``, ``.usda``, ``.usdc``, ``.usdz``): every active ``UsdGeom.Mesh``
-        on the stage, in world space, merged into one mesh.
+        USD layer (``.usd``, ``.usda``, ``.usdc``, ``.usdz``): every active, visible
+        ``UsdGeom.Mesh`` on the stage that is not a guide or proxy (instances included), in
+        world space at its first time sample, merged into one mesh.
     clean : bool
         Run :func:`clean_mesh` (merge close vertices, drop duplicate and degenerate faces,
         orient consistently outward, close small holes).
@@ -121,15 +122,22 @@ def _read_usd(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray, float, str]:
         raise NodeError(f"{path}: not a readable USD stage", input="path")
     scale = UsdGeom.GetStageMetersPerUnit(stage) * 1000.0
     up = str(UsdGeom.GetStageUpAxis(stage))
-    xforms = UsdGeom.XformCache(Usd.TimeCode.Default())
+    # the first time sample of animated attributes, else their default value
+    time = Usd.TimeCode.EarliestTime()
+    xforms = UsdGeom.XformCache(time)
     all_v, all_f, offset = [], [], 0
-    for prim in stage.Traverse():
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
         if not prim.IsA(UsdGeom.Mesh):
             continue
         mesh = UsdGeom.Mesh(prim)
-        points = mesh.GetPointsAttr().Get()
-        counts = mesh.GetFaceVertexCountsAttr().Get()
-        indices = mesh.GetFaceVertexIndicesAttr().Get()
+        # render geometry only: no guides or proxies standing in for it, nothing invisible
+        if mesh.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
+            continue
+        if mesh.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
+            continue
+        points = mesh.GetPointsAttr().Get(time)
+        counts = mesh.GetFaceVertexCountsAttr().Get(time)
+        indices = mesh.GetFaceVertexIndicesAttr().Get(time)
         if points is None or counts is None or indices is None or len(points) == 0:
             continue
         p = np.array(points, np.float64).reshape(-1, 3)

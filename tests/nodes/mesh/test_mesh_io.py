@@ -132,3 +132,30 @@ def test_bad_mesh_files_name_the_file(tmp_path, name, content, message):
     with pytest.raises(NodeError, match=message) as e:
         load_mesh(p)
     assert name in str(e.value) and e.value.input == "path"
+
+
+def test_usd_skips_guides_proxies_and_invisible_meshes_and_reads_time_samples(tmp_path):
+    from pxr import Usd, UsdGeom
+
+    p = tmp_path / "scene.usda"
+    stage = Usd.Stage.CreateNew(str(p))
+    UsdGeom.SetStageUpAxis(stage, "Y")
+    UsdGeom.SetStageMetersPerUnit(stage, 0.001)
+    for name, purpose, visible in [("Render", None, True), ("Guide", "guide", True), ("Proxy", "proxy", True),
+                                   ("Hidden", None, False)]:
+        m = UsdGeom.Mesh.Define(stage, f"/{name}")
+        m.CreateFaceVertexCountsAttr([3])
+        m.CreateFaceVertexIndicesAttr([0, 1, 2])
+        pts = m.CreatePointsAttr()
+        if name == "Render":  # animated: the first sample counts
+            pts.Set([(0, 0, 0), (1, 0, 0), (0, 1, 0)], 10.0)
+            pts.Set([(0, 0, 0), (5, 0, 0), (0, 5, 0)], 20.0)
+        else:
+            pts.Set([(0, 0, 0), (9, 0, 0), (0, 9, 0)])
+        if purpose:
+            m.CreatePurposeAttr(purpose)
+        if not visible:
+            m.MakeInvisible()
+    stage.GetRootLayer().Save()
+    m = load_mesh(p, clean=False)
+    np.testing.assert_allclose(m.vertices, [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
