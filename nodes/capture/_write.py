@@ -44,9 +44,10 @@ def capture_files(capture: Capture, *, image_format: str = "png", mesh_format: s
     capture : Capture
         The capture (mm, Y up).
     image_format : {"png", "tif", "exr"}
-        Photographs in sRGB go to 8-bit PNG, 16-bit TIFF or 32-bit float EXR; linear images
-        always go to float EXR (the reader takes float files as linear), so a capture read
-        back has the same pixels and colour spaces. PNG is exact for 8-bit sources.
+        Photographs in sRGB go to 8-bit PNG or 16-bit TIFF as they are, or to 32-bit float
+        EXR linearised (the reader takes float files as linear); linear images always go to
+        float EXR. A capture read back shows the same colours; PNG is exact for 8-bit
+        sources, EXR for linear ones.
     mesh_format : {"obj", "ply", "off", "stl"}
         Format of ``head`` and ``shell`` (OBJ, PLY and OFF keep float64 positions exactly).
 
@@ -62,7 +63,7 @@ def capture_files(capture: Capture, *, image_format: str = "png", mesh_format: s
     >>> "capture.json" in files.names  # doctest: +SKIP
     True
     """
-    from .._imageio import encode_image
+    from .._imageio import encode_image, srgb_to_linear
     from ..mesh import mesh_bytes
 
     if image_format not in IMAGE_FORMATS:
@@ -93,8 +94,13 @@ def capture_files(capture: Capture, *, image_format: str = "png", mesh_format: s
         stem = _safe_stem(view.name, taken)
         img = view.image
         ext, dtype = IMAGE_FORMATS["exr" if img.colorspace == "linear" else image_format]
+        pixels = img.pixels
+        if ext == ".exr" and img.colorspace != "linear":
+            # float files are read as linear: store the same colours, linearised
+            colour = srgb_to_linear(pixels[..., :3])
+            pixels = np.concatenate([colour, pixels[..., 3:]], axis=2) if pixels.shape[2] == 4 else colour
         entry: dict = {"name": view.name, "image": stem + ext}
-        files[entry["image"]] = encode_image(img.pixels, ext, dtype=dtype)
+        files[entry["image"]] = encode_image(pixels, ext, dtype=dtype)
         if view.mask is not None:
             mask = np.asarray(view.mask, bool)
             if mask.shape != (img.height, img.width):

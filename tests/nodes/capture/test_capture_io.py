@@ -1,5 +1,6 @@
 """Capture folders: write then load round trips, units and up axes, PnP views, image kinds."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from hairgraph import Files, content_hash, node_spec
-from hairgraph.nodes._imageio import write_image
+from hairgraph.nodes._imageio import srgb_to_linear, write_image
 from hairgraph.nodes.camera import look_at
 from hairgraph.nodes.capture import capture_files, capture_schema, load, load_capture, write, write_capture
 from hairgraph.nodes.mesh import clean_mesh, mesh_from_arrays, mesh_bytes
@@ -106,8 +107,16 @@ def test_other_formats_round_trip(tmp_path, image_format, mesh_format):
     assert doc["views"][0]["image"].endswith("." + image_format)
     back = load_capture(tmp_path)
     for va, vb in zip(cap.views, back.views):
-        np.testing.assert_allclose(va.image.pixels, vb.image.pixels, atol=1e-6)
-    assert back.views[0].image.colorspace == ("linear" if image_format == "exr" else "sRGB")
+        # EXR holds linear values: the same colours as the sRGB photograph
+        expected = srgb_to_linear(va.image.pixels) if image_format == "exr" else va.image.pixels
+        np.testing.assert_allclose(vb.image.pixels, expected, atol=1e-6)
+        assert vb.image.colorspace == ("linear" if image_format == "exr" else "sRGB")
+    # a linear image is stored as float EXR whatever the format, and comes back exactly
+    lin = dataclasses.replace(cap.views[0], image=Image(cap.views[0].image.pixels ** 2.2, "linear"))
+    cap2 = dataclasses.replace(cap, views=(lin, cap.views[1]))
+    back2 = load_capture(write_capture(cap2, tmp_path / "linear", image_format=image_format))
+    assert back2.views[0].image.source == "front.exr" and back2.views[0].image.colorspace == "linear"
+    np.testing.assert_array_equal(back2.views[0].image.pixels, lin.image.pixels)
 
 
 def test_z_up_centimetre_capture_is_converted(tmp_path):
