@@ -1,7 +1,6 @@
 """Mesh repair: merging, duplicate/degenerate faces, outward orientation, holes; CGAL's head."""
 
 import numpy as np
-import pytest
 from scipy.spatial import ConvexHull
 
 from hairgraph.nodes.mesh import boundary_loops, clean, clean_mesh, load, mesh_from_arrays, write_mesh
