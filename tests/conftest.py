@@ -65,11 +65,14 @@ def _fetch_cgal_head(dest):
             head = data.extractfile("data/meshes/head.off").read()
     except (tarfile.TarError, KeyError, AttributeError, StopIteration) as e:
         return f"libcgal-demo does not hold data/meshes/head.off as expected: {e}"
-    os.makedirs(os.path.dirname(dest), exist_ok=True)
-    tmp_dest = f"{dest}.tmp-{os.getpid()}"
-    with open(tmp_dest, "wb") as fh:
-        fh.write(head)
-    os.replace(tmp_dest, dest)
+    try:
+        os.makedirs(os.path.dirname(dest), exist_ok=True)
+        tmp_dest = f"{dest}.tmp-{os.getpid()}"
+        with open(tmp_dest, "wb") as fh:
+            fh.write(head)
+        os.replace(tmp_dest, dest)
+    except OSError as e:
+        return f"cannot write the test-data cache {dest}: {e}"
     return None
 
 
