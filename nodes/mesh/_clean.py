@@ -161,29 +161,34 @@ def _orient_coherently(f: np.ndarray, n_vertices: int) -> np.ndarray:
 
 
 def boundary_loops(f: np.ndarray) -> list[np.ndarray]:
-    """Closed loops of boundary edges (edges used by one face), as vertex index arrays in the
-    direction of their faces' winding. Non-manifold boundary vertices may split loops
-    arbitrarily; loops that do not close are omitted."""
-    he, _ = _edges(np.asarray(f, np.int64))
-    n = int(he.max()) + 1 if len(he) else 0
-    fwd = he[:, 0] * n + he[:, 1]
-    rev = he[:, 1] * n + he[:, 0]
-    boundary = he[~np.isin(fwd, rev)]
-    nxt: dict[int, int] = {}
+    """Closed loops of boundary edges (edges used by exactly one face), as vertex index
+    arrays in the direction of their faces' winding.
+
+    Every boundary half-edge is used by at most one loop; at a vertex where two loops touch
+    they are split where the walk meets the vertex again. Walks that cannot close (around
+    inconsistently wound faces) are omitted.
+    """
+    f = np.asarray(f, np.int64)
+    if len(f) == 0:
+        return []
+    he, _ = _edges(f)
+    n = int(he.max()) + 1
+    key = np.minimum(he[:, 0], he[:, 1]) * n + np.maximum(he[:, 0], he[:, 1])
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    boundary = he[counts[inverse.reshape(-1)] == 1]
+    boundary = boundary[np.lexsort((boundary[:, 1], boundary[:, 0]))]
+    outgoing: dict[int, list[int]] = {}
     for a, b in boundary.tolist():
-        nxt.setdefault(a, b)
-    loops, seen = [], set()
-    for start in sorted(nxt):
-        if start in seen:
-            continue
-        loop, cur = [start], nxt[start]
-        seen.add(start)
-        while cur != start and cur in nxt and cur not in seen:
-            seen.add(cur)
-            loop.append(cur)
-            cur = nxt[cur]
-        if cur == start and len(loop) >= 3:
-            loops.append(np.array(loop, np.int64))
+        outgoing.setdefault(a, []).append(b)
+    loops = []
+    for start in sorted(outgoing):
+        while outgoing[start]:
+            loop, cur = [start], outgoing[start].pop(0)
+            while cur != start and outgoing.get(cur):
+                loop.append(cur)
+                cur = outgoing[cur].pop(0)
+            if cur == start and len(loop) >= 3:
+                loops.append(np.array(loop, np.int64))
     return loops
 
 

@@ -115,3 +115,15 @@ def test_large_scrambled_mesh_is_oriented():
     f[flip] = f[flip][:, ::-1]
     c = clean_mesh(mesh_from_arrays(v, f))
     assert _outward_fraction(c, 0) == 1.0
+
+
+def test_boundary_loops_of_touching_holes_and_inconsistent_winding():
+    # two triangles sharing only vertex 0: two loops meet there
+    f = np.array([[0, 1, 2], [0, 3, 4]])
+    loops = boundary_loops(f)
+    assert sorted(sorted(lp.tolist()) for lp in loops) == [[0, 1, 2], [0, 3, 4]]
+    # a closed mesh with a face wound the wrong way has no boundary
+    v, faces = _sphere(n=60)
+    c = clean_mesh(mesh_from_arrays(v, faces)).faces.copy()
+    c[0] = c[0][::-1]
+    assert boundary_loops(c) == []
