@@ -323,10 +323,19 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     views = []
     for i, vdoc in enumerate(doc["views"]):
         view, rms = reader.view(i, vdoc, landmarks)
-        if rms is not None:
-            if ctx is not None:
+        if ctx is not None:
+            shared = sorted(n for n in view.landmarks if n in landmarks)
+            if rms is not None:
                 ctx.log.info("view %s: pose solved from %d landmarks, RMS reprojection error %.3f px",
-                             view.name, len(view.landmarks), rms)
+                             view.name, len(shared), rms)
+            elif shared:  # a given camera: say how well it agrees with the landmarks
+                from ..camera import reprojection_rms
+
+                err = reprojection_rms(view.camera, np.array([landmarks[n] for n in shared]),
+                                       np.array([view.landmarks[n] for n in shared]))
+                log = ctx.log.warning if err > 5.0 else ctx.log.info
+                log("view %s: the given camera reprojects %d landmarks with an RMS error of %.3f px",
+                    view.name, len(shared), err)
         views.append(view)
         if ctx is not None:
             ctx.progress(i + 1, len(doc["views"]), f"view {view.name}")

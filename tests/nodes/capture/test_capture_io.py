@@ -218,3 +218,22 @@ def test_schema_file_is_the_one_the_loader_uses():
     repo = pathlib.Path(__file__).resolve().parents[3]
     assert json.loads((repo / "schemas" / "capture.schema.json").read_text()) == capture_schema()
     jsonschema.Draft202012Validator.check_schema(capture_schema())
+
+
+def test_given_cameras_are_checked_against_the_landmarks(tmp_path, caplog):
+    import logging
+
+    from hairgraph import Context
+
+    cap = make_capture()
+    write_capture(cap, tmp_path)
+    with caplog.at_level(logging.INFO, logger="hairgraph.node"):
+        load_capture(tmp_path, ctx=Context())
+    assert "view front: the given camera reprojects 12 landmarks with an RMS error of 0.000 px" in caplog.text
+    edit = json.loads((tmp_path / "capture.json").read_text())
+    edit["views"][0]["camera"]["t"][0] += 50.0  # 50 mm off: several pixels
+    (tmp_path / "capture.json").write_text(json.dumps(edit))
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="hairgraph.node"):
+        load_capture(tmp_path, ctx=Context())
+    assert any(r.levelno == logging.WARNING and "view front" in r.getMessage() for r in caplog.records)
