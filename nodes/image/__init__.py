@@ -5,16 +5,24 @@ Seed path, one node per step on a single :class:`~hairgraph.nodes.types.Image` (
 images are single-channel 0/1 float Images): ``image.prewitt_edges`` (eq 1-2, one-sided),
 ``image.ptile_threshold`` (eq 3-4), ``image.thin`` (Hilditch), ``image.remove_crossings``
 (eq 5), ``image.remove_small_regions`` (theta), ``image.extract_strokes``; and the chain over
-all views of a capture, ``image.strokes``. Every node also returns debug pictures (Files).
+all views of a capture, ``image.strokes``.
+
+Dense path: ``image.gabor_orientation`` (orientation and confidence from a Gabor filter
+bank) and ``image.orientation_samples`` (oriented two-point strokes from it, directed away
+from the parting), so either path feeds the 3D flow. Every node also returns debug pictures
+(Files). The strokes are oriented by ``flow.orient_strokes``.
 """
 
-from ._extract import polyline_tangents
+from ._extract import polyline_tangents, split_at_turns
 from ._mask import view_hair_mask
 from ._nodes import (BinaryOutputs, EdgeOutputs, SkeletonOutputs, StrokeOutputs, extract_strokes, prewitt_edges,
                      ptile_threshold, remove_crossings, remove_small_regions, strokes, thin)
+from ._orientation import (OrientationOutputs, SampleOutputs, gabor_orientation, orientation_samples,
+                           relative_confidence)
 
 __all__ = [
     "prewitt_edges", "ptile_threshold", "thin", "remove_crossings", "remove_small_regions", "extract_strokes",
-    "strokes", "EdgeOutputs", "BinaryOutputs", "SkeletonOutputs", "StrokeOutputs", "polyline_tangents",
-    "view_hair_mask",
+    "strokes", "gabor_orientation", "orientation_samples", "EdgeOutputs", "BinaryOutputs", "SkeletonOutputs",
+    "StrokeOutputs", "OrientationOutputs", "SampleOutputs", "polyline_tangents", "split_at_turns",
+    "view_hair_mask", "relative_confidence",
 ]

@@ -273,12 +273,13 @@ def remove_small_regions(binary: Image, *, theta: Annotated[int, Range(0, None)]
 def _tangents(points: np.ndarray, counts: np.ndarray) -> np.ndarray:
     from ._extract import polyline_tangents
 
-    return polyline_tangents(points, counts, window=2)
+    return polyline_tangents(points, counts)
 
 
 @node("image.extract_strokes", version=1)
 def extract_strokes(binary: Image, photo: Image | None = None, *, view: str = "",
-                    min_pixels: Annotated[int, Range(1, None)] = 1, ctx: Context) -> StrokeOutputs:
+                    min_pixels: Annotated[int, Range(1, None)] = 1,
+                    max_turn: Annotated[float, Range(0.0, 180.0)] = 180.0, ctx: Context) -> StrokeOutputs:
     """Trace the components of a thin binary image into ordered pixel polylines (§4.1).
 
     Parameters
@@ -291,6 +292,10 @@ def extract_strokes(binary: Image, photo: Image | None = None, *, view: str = ""
         The view name the strokes belong to (default: the binary's source file name).
     min_pixels : int
         Shortest stroke kept, in pixels.
+    max_turn : float
+        Beyond the paper: split strokes where they turn by more than this many degrees over
+        three pixels on either side (where the one-sided edges of crossing hairs meet in a
+        corner). 180 (default) keeps the paper's strokes.
 
     Returns
     -------
@@ -311,10 +316,11 @@ def extract_strokes(binary: Image, photo: Image | None = None, *, view: str = ""
     >>> s.counts.tolist(), s.stroke(0)[0].tolist()
     ([10], [1.0, 2.0])
     """
-    from ._extract import trace_strokes
+    from ._extract import split_at_turns, trace_strokes
 
     b = _binary_of(binary, "binary")
     points, counts = trace_strokes(b, min_pixels=min_pixels)
+    points, counts = split_at_turns(points, counts, max_turn, min_pixels=min_pixels)
     name = view or _stem(binary, "image")
     st = Strokes2D((name,), points, counts, np.zeros(len(counts), np.int32), np.ones(len(counts), np.float32), False)
     bg = None if photo is None else photo.pixels
@@ -332,6 +338,7 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
             threshold: Annotated[float | None, Range(0.0, None)] = None,
             thinning: Thinning = "hilditch",
             theta: Annotated[int, Range(0, None)] = DEFAULT_THETA,
+            max_turn: Annotated[float, Range(0.0, 180.0)] = 180.0,
             debug: bool = True, ctx: Context) -> StrokeOutputs:
     """2D hair strokes of every view of a capture (paper §4.1, the whole chain).
 
@@ -354,6 +361,8 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
         ``hilditch`` (the paper), ``zhang_suen`` or ``guo_hall``.
     theta : int
         Components of theta pixels or fewer are dropped (paper: 5).
+    max_turn : float
+        Beyond the paper: split strokes at corners sharper than this (degrees); 180 = off.
     debug : bool
         Write the debug pictures of every stage of every view.
 
@@ -391,7 +400,7 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
         mask = view_hair_mask(view, shell)
         gray = view.image.gray()
         st = extract_seed(gray, mask, tolerance=tolerance, mask_margin=mask_margin, fraction=fraction,
-                          threshold=threshold, thinning=thinning, theta=theta)
+                          threshold=threshold, thinning=thinning, theta=theta, max_turn=max_turn)
         all_points.append(st.points)
         all_counts.append(st.counts)
         all_views.append(np.full(len(st.counts), i, np.int32))

@@ -7,7 +7,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._extract import one_sided_magnitude, prewitt, ptile_level, remove_crossings, remove_small, trace_strokes
+from ._extract import (one_sided_magnitude, prewitt, ptile_level, remove_crossings, remove_small, split_at_turns,
+                       trace_strokes)
 from ._thin import hilditch, thin_opencv
 
 __all__ = ["SeedStages", "edges_of", "binarize", "thin_binary", "extract_seed", "erode_mask"]
@@ -72,12 +73,15 @@ def thin_binary(binary: np.ndarray, method: str = "hilditch", *, one_pixel: bool
 
 def extract_seed(gray: np.ndarray, mask: np.ndarray | None = None, *, tolerance: float = 0.1,
                  mask_margin: int = 2, fraction: float = 0.5, threshold: float | None = None,
-                 thinning: str = "hilditch", theta: int = 5) -> SeedStages:
-    """Run §4.1 on a grey picture (H x W float, [0, 1]) inside ``mask`` (bool or None)."""
+                 thinning: str = "hilditch", theta: int = 5, max_turn: float = 180.0) -> SeedStages:
+    """Run §4.1 on a grey picture (H x W float, [0, 1]) inside ``mask`` (bool or None).
+    ``max_turn`` < 180 also splits strokes at sharp corners (beyond the paper)."""
     edges = edges_of(gray, mask, tolerance=tolerance, mask_margin=mask_margin)
     binary, t = binarize(edges, fraction=fraction, threshold=threshold)
     skeleton = thin_binary(binary, thinning)
     split = remove_crossings(skeleton)
     kept = remove_small(split, theta)
     points, counts = trace_strokes(kept)
+    if max_turn < 180:
+        points, counts = split_at_turns(points, counts, max_turn, min_pixels=theta + 1)
     return SeedStages(edges, t, binary, skeleton, split, kept, points, counts)
