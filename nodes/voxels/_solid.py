@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..mesh import boundary_loops
 from ..types import Mesh
 
 __all__ = ["capped_triangles", "voxelize_solid", "inside_mesh"]
@@ -37,47 +38,6 @@ def _welded(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return v[first], f[keep]
 
 
-def _boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
-    """The boundary loops of a triangle mesh, as arrays of vertex indices.
-
-    Unlike :func:`hairgraph.nodes.mesh.boundary_loops` (which matches half-edges by
-    direction), an edge counts as boundary only when exactly one face uses it, whatever the
-    faces' winding, so an inconsistently wound closed mesh gets no caps. Loops
-    follow the half-edges in the direction of their faces' winding. Non-manifold boundary
-    vertices (two loops touching) are split arbitrarily but every boundary half-edge ends
-    up in exactly one loop.
-    """
-    f = np.asarray(faces, np.int64)
-    if len(f) == 0:
-        return []
-    he = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    und = np.sort(he, axis=1)
-    _, inv, counts = np.unique(und, axis=0, return_inverse=True, return_counts=True)
-    boundary = he[counts[inv.reshape(-1)] == 1]
-    if len(boundary) == 0:
-        return []
-    order = np.argsort(boundary[:, 0], kind="stable")
-    boundary = boundary[order]
-    starts = {}
-    for idx, a in enumerate(boundary[:, 0].tolist()):
-        starts.setdefault(a, []).append(idx)
-    used = np.zeros(len(boundary), bool)
-    loops = []
-    for seed in range(len(boundary)):
-        if used[seed]:
-            continue
-        loop = []
-        e = seed
-        while e is not None and not used[e]:
-            used[e] = True
-            loop.append(int(boundary[e, 0]))
-            nxt = [c for c in starts.get(int(boundary[e, 1]), ()) if not used[c]]
-            e = nxt[0] if nxt else None
-        if len(loop) >= 3:
-            loops.append(np.array(loop, np.int64))
-    return loops
-
-
 def capped_triangles(mesh: Mesh) -> np.ndarray:
     """The mesh's triangles (M', 3, 3) with every boundary loop capped by a fan.
 
@@ -86,7 +46,7 @@ def capped_triangles(mesh: Mesh) -> np.ndarray:
     """
     v, f = _welded(mesh)
     tris = [v[f]]
-    for loop in _boundary_loops(f):
+    for loop in boundary_loops(f):
         apex = v[loop].mean(axis=0)
         a, b = v[loop], v[np.roll(loop, -1)]
         # the boundary half-edge a->b belongs to a face wound a->b; the cap must use b->a
