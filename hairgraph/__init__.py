@@ -4,17 +4,23 @@ The engine (this package) knows graphs, port types, hashing, caching and schedul
 nothing about hair; the node library lives in :mod:`hairgraph.nodes`.
 """
 
-from ._artefacts import Files
+from ._artefacts import Files, write_files
+from ._cache import Cache, default_cache_dir
 from ._errors import GraphError, HairgraphError, NodeError, Problem
+from ._executor import Executor, LocalExecutor, Task, run_task
+from ._graph import Graph, GraphInput, NodeInstance, PortRef, graph_schema, load_graph
 from ._node import Context, File, Folder, NodeSpec, ParamSpec, PortSpec, Range, node, node_spec, registered_nodes
-from ._plugins import load_plugins
+from ._plugins import load_plugins, plugin_errors
 from ._porttypes import canonical_json, content_hash, dump, load, lookup_type, port_type, registered_types, type_name
+from ._run import Observer, RunResult, execute, plan
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Context", "File", "Files", "Folder", "GraphError", "HairgraphError", "NodeError", "NodeSpec",
-    "ParamSpec", "PortSpec", "Problem", "Range", "canonical_json", "content_hash", "dump", "load",
-    "load_plugins", "lookup_type", "node", "node_spec", "port_type", "registered_nodes",
-    "registered_types", "type_name", "__version__",
+    "Cache", "Context", "Executor", "File", "Files", "Folder", "Graph", "GraphError", "GraphInput",
+    "HairgraphError", "LocalExecutor", "NodeError", "NodeInstance", "NodeSpec", "Observer", "ParamSpec",
+    "PortRef", "PortSpec", "Problem", "Range", "RunResult", "Task", "canonical_json", "content_hash",
+    "default_cache_dir", "dump", "execute", "graph_schema", "load", "load_graph", "load_plugins",
+    "lookup_type", "node", "node_spec", "plan", "plugin_errors", "port_type", "registered_nodes",
+    "registered_types", "run_task", "type_name", "write_files", "__version__",
 ]

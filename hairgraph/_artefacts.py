@@ -11,7 +11,7 @@ from typing import Iterable, Mapping
 from ._errors import HairgraphError
 from ._porttypes import port_type
 
-__all__ = ["Files", "check_relative_path"]
+__all__ = ["Files", "check_relative_path", "write_files"]
 
 
 def check_relative_path(name: str) -> str:
@@ -75,3 +75,46 @@ class Files:
 
     def items(self) -> Iterable[tuple[str, bytes]]:
         return zip(self.names, self.blobs)
+
+
+def _inside(path: pathlib.Path, root: pathlib.Path) -> bool:
+    return os.path.commonpath([str(path), str(root)]) == str(root)
+
+
+def write_files(files: Files, out_dir: os.PathLike | str) -> list[pathlib.Path]:
+    """Write ``files`` below ``out_dir`` atomically (temporary file, then rename).
+
+    A file that already holds the same bytes is left alone. No write leaves ``out_dir``:
+    names are relative and normalised, and a symbolic link inside ``out_dir`` that points
+    outside it is refused. Returns the paths written or already up to date.
+    """
+    from ._cache import atomic_write, remove_stale_temps
+
+    root = pathlib.Path(out_dir).resolve()
+    root.mkdir(parents=True, exist_ok=True)
+    paths = []
+    cleaned: set[pathlib.Path] = set()
+    for name, blob in files.items():
+        rel = check_relative_path(name)
+        parent = root
+        for part in pathlib.PurePosixPath(rel).parts[:-1]:
+            parent = parent / part
+            if not parent.exists():
+                parent.mkdir()
+            if not _inside(parent.resolve(), root):
+                raise HairgraphError(f"artefact {name!r}: {parent} leads outside the output folder {root}")
+        target = parent / pathlib.PurePosixPath(rel).name
+        if target.is_dir() and not target.is_symlink():
+            raise HairgraphError(f"artefact {name!r}: {target} is a folder")
+        if parent not in cleaned:
+            remove_stale_temps(parent, prefix=".tmp-")
+            cleaned.add(parent)
+        try:
+            same = (not target.is_symlink() and target.is_file() and target.stat().st_size == len(blob)
+                    and target.read_bytes() == blob)
+        except OSError:
+            same = False
+        if not same:
+            atomic_write(target, blob)
+        paths.append(target)
+    return paths

@@ -1,0 +1,291 @@
+"""The content-addressed cache: objects, per-key entries, locks (contracts.md, Cache).
+
+Layout of a cache folder::
+
+    objects/ab/<hash>      serialised output values, named by the xxh3-128 of their bytes
+    entries/ab/<key>.json  per cache key: output port -> object hash and value content hash
+    locks/ab/<key>.lock    one lock per key, so concurrent runs never compute a key twice
+    files/<hash>.json      the stat-keyed memo of file content hashes
+    tmp/                   files being written (temporary name, then os.replace)
+
+Every write goes to ``tmp/`` first and is renamed into place, so a reader (or a run killed
+with SIGKILL) never sees a partial object or entry. Objects are verified against their
+name on every read: a mismatch (a corrupted or truncated file) deletes the object and is a
+miss, so the node is recomputed; never a wrong result. An entry's modification time is its
+last use, which ``gc`` evicts by (least recently used first).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import re
+import shutil
+import uuid
+from typing import Any
+
+import filelock
+import platformdirs
+import xxhash
+
+from ._errors import HairgraphError
+from ._porttypes import FORMAT_VERSION
+
+__all__ = ["Cache", "default_cache_dir", "atomic_write", "parse_size", "CACHE_FORMAT", "CACHE_ENV"]
+
+CACHE_ENV = "HAIRGRAPH_CACHE"
+# Bumped when the layout, the key recipe or the entry format changes; part of every key.
+CACHE_LAYOUT = 1
+CACHE_FORMAT = f"hairgraph.cache/{CACHE_LAYOUT}.{FORMAT_VERSION}"
+
+_TMP_RE = re.compile(r"^(\d+)-[0-9a-f]+")
+
+
+def default_cache_dir() -> pathlib.Path:
+    """``$HAIRGRAPH_CACHE``, else the user cache directory (``platformdirs``) ``hairgraph``."""
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return pathlib.Path(env).expanduser()
+    return pathlib.Path(platformdirs.user_cache_dir("hairgraph", appauthor=False))
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def temp_name() -> str:
+    """A unique temporary file name that says which process wrote it."""
+    return f"{os.getpid()}-{uuid.uuid4().hex}"
+
+
+def atomic_write(path: os.PathLike | str, data: bytes | memoryview, *, tmp_dir: os.PathLike | str | None = None) -> None:
+    """Write ``data`` to ``path`` through a temporary file and :func:`os.replace`."""
+    path = pathlib.Path(path)
+    tmp_parent = pathlib.Path(tmp_dir) if tmp_dir is not None else path.parent
+    tmp = tmp_parent / (f".tmp-{temp_name()}" if tmp_dir is None else temp_name())
+    try:
+        try:
+            f = open(tmp, "wb")
+        except FileNotFoundError:
+            tmp_parent.mkdir(parents=True, exist_ok=True)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            f = open(tmp, "wb")
+        with f:
+            f.write(data)
+        try:
+            os.replace(tmp, path)
+        except FileNotFoundError:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def remove_stale_temps(folder: pathlib.Path, *, prefix: str = "") -> int:
+    """Delete temporary files in ``folder`` left by processes that no longer run."""
+    removed = 0
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return 0
+    for name in names:
+        if not name.startswith(prefix):
+            continue
+        m = _TMP_RE.match(name[len(prefix):])
+        if m and not _pid_alive(int(m.group(1))):
+            try:
+                os.unlink(folder / name)
+                removed += 1
+            except OSError:
+                pass
+    return removed
+
+
+def object_hash(data: bytes | memoryview) -> str:
+    return xxhash.xxh3_128_hexdigest(data)
+
+
+_SIZE_RE = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*([kmgtp]?)(i?b?)\s*$", re.IGNORECASE)
+
+
+def parse_size(text: str | int) -> int:
+    """Bytes from ``"500M"``, ``"2G"``, ``"1.5GiB"``, ``"100kB"`` or a plain number
+    (binary multiples: 1K = 1024)."""
+    if isinstance(text, int):
+        return text
+    m = _SIZE_RE.match(text)
+    if not m:
+        raise ValueError(f"{text!r} is not a size (e.g. 500M, 2G)")
+    exp = " kmgtp".index(m.group(2).lower() or " ")
+    return int(float(m.group(1)) * 1024**exp)
+
+
+def format_size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if n < 1024 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n} B"
+
+
+class Cache:
+    """A cache folder shared by any number of runs and processes."""
+
+    def __init__(self, root: os.PathLike | str | None = None) -> None:
+        self.root = pathlib.Path(root).expanduser() if root is not None else default_cache_dir()
+        self.objects = self.root / "objects"
+        self.entries = self.root / "entries"
+        self.locks = self.root / "locks"
+        self.tmp = self.root / "tmp"
+        self.files = self.root / "files"
+        try:
+            for d in (self.objects, self.entries, self.locks, self.tmp, self.files):
+                d.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise HairgraphError(f"cannot use cache folder {self.root}: {exc.strerror}") from None
+        remove_stale_temps(self.tmp)
+
+    def __repr__(self) -> str:
+        return f"Cache({str(self.root)!r})"
+
+    # ------------------------------------------------------------------ paths
+    def _object_path(self, oid: str) -> pathlib.Path:
+        return self.objects / oid[:2] / oid
+
+    def _entry_path(self, key: str) -> pathlib.Path:
+        return self.entries / key[:2] / f"{key}.json"
+
+    # ------------------------------------------------------------------ objects
+    def put_object(self, data: bytes | memoryview) -> str:
+        """Store bytes; returns their hash (the object's name). Idempotent."""
+        oid = object_hash(data)
+        path = self._object_path(oid)
+        if not path.exists():
+            atomic_write(path, data, tmp_dir=self.tmp)
+        return oid
+
+    def get_object(self, oid: str) -> bytes | None:
+        """The object's bytes, verified; None if missing or corrupted (then deleted)."""
+        path = self._object_path(oid)
+        try:
+            data = path.read_bytes()
+        except OSError:
+            return None
+        if object_hash(data) != oid:
+            try:
+                os.unlink(path)
+            except OSError:
+                pass
+            return None
+        return data
+
+    def has_object(self, oid: str) -> bool:
+        return self._object_path(oid).is_file()
+
+    # ------------------------------------------------------------------ entries
+    def get_entry(self, key: str) -> dict[str, Any] | None:
+        """The entry of a key (marking it used now), or None."""
+        path = self._entry_path(key)
+        try:
+            entry = json.loads(path.read_bytes())
+        except (OSError, ValueError):
+            return None
+        if not isinstance(entry, dict) or entry.get("format") != CACHE_FORMAT or entry.get("key") != key:
+            return None
+        try:
+            os.utime(path)
+        except OSError:
+            pass
+        return entry
+
+    def put_entry(self, key: str, entry: dict[str, Any]) -> None:
+        entry = {"format": CACHE_FORMAT, "key": key, **entry}
+        atomic_write(self._entry_path(key), json.dumps(entry, separators=(",", ":")).encode(), tmp_dir=self.tmp)
+
+    def lock(self, key: str) -> filelock.BaseFileLock:
+        """The inter-process lock of a key (acquire before computing it)."""
+        path = self.locks / key[:2] / f"{key}.lock"
+        path.parent.mkdir(exist_ok=True)
+        return filelock.FileLock(path, thread_local=False)
+
+    # ------------------------------------------------------------------ maintenance
+    def _scan(self) -> tuple[list[tuple[float, pathlib.Path, list[str]]], dict[str, int]]:
+        entries = []
+        for p in self.entries.glob("*/*.json"):
+            try:
+                mtime = p.stat().st_mtime
+                d = json.loads(p.read_bytes())
+                oids = [o["object"] for o in d.get("outputs", {}).values()]
+            except (OSError, ValueError, KeyError, TypeError, AttributeError):
+                mtime, oids = 0.0, []
+            entries.append((mtime, p, oids))
+        objects = {}
+        for p in self.objects.glob("*/*"):
+            try:
+                objects[p.name] = p.stat().st_size
+            except OSError:
+                pass
+        return entries, objects
+
+    def info(self) -> dict[str, Any]:
+        """Location, counts and sizes."""
+        entries, objects = self._scan()
+        return {"path": str(self.root), "format": CACHE_FORMAT, "entries": len(entries),
+                "objects": len(objects), "bytes": sum(objects.values())}
+
+    def clear(self) -> dict[str, Any]:
+        """Remove every entry, object and memo."""
+        before = self.info()
+        for d in (self.entries, self.objects, self.files, self.locks):
+            shutil.rmtree(d, ignore_errors=True)
+            d.mkdir(parents=True, exist_ok=True)
+        remove_stale_temps(self.tmp)
+        return {"removed_entries": before["entries"], "removed_objects": before["objects"],
+                "freed_bytes": before["bytes"]}
+
+    def gc(self, max_size: int) -> dict[str, Any]:
+        """Evict least recently used entries until the objects the remaining entries use
+        total at most ``max_size`` bytes; delete objects no entry uses."""
+        entries, objects = self._scan()
+        entries.sort(key=lambda e: e[0], reverse=True)  # most recently used first
+        keep: set[str] = set()
+        total = 0
+        removed_entries = 0
+        for _mtime, path, oids in entries:
+            new = [o for o in set(oids) if o not in keep and o in objects]
+            add = sum(objects[o] for o in new)
+            if total + add <= max_size and len(new) == len(set(oids) - keep):
+                keep.update(new)
+                total += add
+                continue
+            try:
+                os.unlink(path)
+                removed_entries += 1
+            except OSError:
+                pass
+        freed = 0
+        removed_objects = 0
+        for oid, size in objects.items():
+            if oid not in keep:
+                try:
+                    os.unlink(self._object_path(oid))
+                    freed += size
+                    removed_objects += 1
+                except OSError:
+                    pass
+        remove_stale_temps(self.tmp)
+        return {"removed_entries": removed_entries, "removed_objects": removed_objects,
+                "freed_bytes": freed, "bytes": total, "entries": len(entries) - removed_entries}

@@ -1,0 +1,114 @@
+"""Executors: where a node's work runs.
+
+The unit of work is a :class:`Task`: a node spec, its resolved parameters, its input
+values and its cache key. :func:`run_task` is the pure part (call the node, check its
+outputs); the scheduler (``_run``) owns the cache, locks and ordering and hands each
+cache miss to an :class:`Executor`. :class:`LocalExecutor` runs them on a thread pool; a
+distributed executor implements the same two methods.
+"""
+
+from __future__ import annotations
+
+import abc
+import concurrent.futures
+import dataclasses
+import os
+from typing import Any, Callable, TypeVar
+
+from ._errors import NodeError
+from ._node import Context, NodeSpec
+from ._porttypes import type_name
+
+__all__ = ["Task", "Executor", "LocalExecutor", "run_task", "default_jobs"]
+
+T = TypeVar("T")
+
+
+def default_jobs() -> int:
+    return os.cpu_count() or 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """One node to compute: what it is, with what, under which cache key."""
+
+    node_id: str
+    spec: NodeSpec
+    params: dict[str, Any]
+    inputs: dict[str, Any]
+    key: str
+
+
+class Executor(abc.ABC):
+    """Runs callables concurrently; ``jobs`` is how many at once."""
+
+    jobs: int
+
+    @abc.abstractmethod
+    def submit(self, fn: Callable[..., T], /, *args: Any) -> "concurrent.futures.Future[T]":
+        """Start ``fn(*args)``; return a future of its result."""
+
+    @abc.abstractmethod
+    def shutdown(self, *, cancel_pending: bool = False) -> None:
+        """Stop accepting work; ``cancel_pending`` drops what has not started."""
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.shutdown(cancel_pending=exc[0] is not None)
+
+
+class LocalExecutor(Executor):
+    """A thread pool in this process (NumPy, OpenCL and I/O release the GIL)."""
+
+    def __init__(self, jobs: int | None = None) -> None:
+        self.jobs = max(1, int(jobs or default_jobs()))
+        self._pool = concurrent.futures.ThreadPoolExecutor(self.jobs, thread_name_prefix="hairgraph")
+
+    def submit(self, fn: Callable[..., T], /, *args: Any) -> "concurrent.futures.Future[T]":
+        return self._pool.submit(fn, *args)
+
+    def shutdown(self, *, cancel_pending: bool = False) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=cancel_pending)
+
+
+def _is_instance(value: Any, cls: Any) -> bool:
+    if cls is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    return isinstance(value, cls)
+
+
+def run_task(task: Task, ctx: Context) -> dict[str, Any]:
+    """Call the node of ``task`` and return its outputs by port, checked against the spec.
+
+    A :class:`NodeError` from the node gets the node id; any other exception becomes a
+    :class:`NodeError` naming the node (the original is its ``__cause__``).
+    """
+    spec = task.spec
+    args = [task.inputs.get(name) for name in spec.inputs]
+    kwargs = dict(task.params)
+    if spec.context_param is not None:
+        kwargs[spec.context_param] = ctx
+    try:
+        result = spec.func(*args, **kwargs)
+    except NodeError as exc:
+        raise exc.with_node(task.node_id) from exc
+    except Exception as exc:
+        raise NodeError(f"{type(exc).__name__}: {exc}", node=task.node_id) from exc
+    if spec.multi_output:
+        if not isinstance(result, tuple) or len(result) != len(spec.outputs):
+            raise NodeError(f"returned {type_name(type(result))}, expected a {len(spec.outputs)}-tuple "
+                            f"({', '.join(spec.outputs)})", node=task.node_id)
+        outputs = dict(zip(spec.outputs, result))
+    else:
+        outputs = {"out": result}
+    for port, value in outputs.items():
+        pspec = spec.outputs[port]
+        if value is None:
+            if not pspec.optional:
+                raise NodeError(f"output {port!r} is None but is not optional", node=task.node_id)
+        elif not _is_instance(value, pspec.type):
+            raise NodeError(f"output {port!r} is a {type_name(type(value))}, expected {pspec.type_name}",
+                            node=task.node_id)
+    return outputs

@@ -1,0 +1,642 @@
+"""Running a graph: planning what is needed, cache keys, the scheduler, artefacts.
+
+The scheduler walks the DAG in the main thread. For each node whose inputs are ready it
+computes the cache key (node type, version, canonical parameters with files hashed by
+content, input content hashes in port order, cache format); a key with an entry in the
+cache is a hit, decided without loading anything (downstream keys only need the content
+hashes the entry stores). A miss goes to the executor, whose worker takes the key's lock
+(another process computing the same key is waited for, and its result used), loads the
+inputs it needs (verified on read; a corrupted object is recomputed), runs the node, and
+stores the outputs. Values stay in memory only while a consumer still needs them.
+"""
+
+from __future__ import annotations
+
+import collections
+import concurrent.futures
+import dataclasses
+import logging
+import os
+import pathlib
+import threading
+import time
+from typing import Any, Iterable, Mapping
+
+import networkx as nx
+
+from ._artefacts import Files, write_files
+from ._cache import CACHE_FORMAT, Cache
+from ._errors import GraphError, HairgraphError, NodeError, Problem
+from ._executor import Executor, LocalExecutor, Task, run_task
+from ._filehash import FileHasher
+from ._graph import Graph, PortRef, _input_ref, _suggest, param_call_value, pointer, resolve_input_value
+from ._node import Context, _jsonable
+from ._porttypes import Hasher, canonical_json, content_hash, dump, load, type_name
+
+__all__ = ["execute", "RunResult", "Observer", "plan", "REPORT_FORMAT"]
+
+log = logging.getLogger("hairgraph.run")
+REPORT_FORMAT = "hairgraph.report/1"
+_DEFAULT = object()
+_NONE_HASH = content_hash(None)
+
+
+class Observer:
+    """Receives a run's events (from any thread: implementations must be thread-safe).
+
+    States: ``queued``, ``running``, ``cached``, ``done``, ``failed``, ``cancelled``,
+    ``skipped`` (not started because the run stopped).
+    """
+
+    def run_started(self, nodes: Mapping[str, str]) -> None:
+        """``nodes``: the node ids the run needs, in order, with their node types."""
+
+    def node_state(self, node_id: str, state: str, *, seconds: float | None = None,
+                   error: str | None = None) -> None:
+        """A node changed state."""
+
+    def node_progress(self, node_id: str, done: float, total: float | None, message: str) -> None:
+        """A running node reported progress (``ctx.progress``)."""
+
+    def run_finished(self, report: dict[str, Any]) -> None:
+        """The run ended (also when it failed or was interrupted)."""
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What :func:`execute` returns.
+
+    Attributes
+    ----------
+    outputs : dict
+        Graph output values by name (those the run computed).
+    report : dict
+        The run report (``hairgraph.report/1``): per node status, cache hit, key, seconds.
+    files : list of pathlib.Path
+        Files written into the output folder.
+    error : HairgraphError or None
+        Why the run failed, if it did.
+    """
+
+    outputs: dict[str, Any]
+    report: dict[str, Any]
+    files: list[pathlib.Path]
+    error: HairgraphError | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    def raise_for_error(self) -> "RunResult":
+        if self.error is not None:
+            raise self.error
+        return self
+
+
+def plan(graph: Graph, outputs: Iterable[str] | None = None, until: str | Iterable[str] | None = None
+         ) -> tuple[list[str], dict[str, PortRef]]:
+    """The nodes a run needs (in a topological order) and the graph outputs it returns.
+
+    ``outputs``: graph output names (None: all). ``until``: node id(s) to run with their
+    ancestors; with ``until`` and no ``outputs``, the graph outputs those nodes produce.
+    A graph without outputs runs every node.
+    """
+    problems = []
+    dag = graph.dag()
+    targets: set[str] = set()
+    requested: dict[str, PortRef] = {}
+    if outputs is not None:
+        for name in outputs:
+            if name not in graph.outputs:
+                problems.append(Problem(pointer("outputs"), f"no graph output {name!r} (--output)"
+                                        + _suggest(name, graph.outputs)))
+                continue
+            requested[name] = graph.outputs[name]
+            targets.add(graph.outputs[name].node)  # type: ignore[arg-type]
+    untils = [until] if isinstance(until, str) else list(until or [])
+    for u in untils:
+        if u not in graph.nodes:
+            problems.append(Problem(pointer("nodes"), f"no node {u!r} (--until)" + _suggest(u, graph.nodes)))
+        else:
+            targets.add(u)
+    if problems:
+        raise GraphError(problems, graph.source)
+    if outputs is None and not untils:
+        requested = dict(graph.outputs)
+        targets = {r.node for r in requested.values()} if requested else set(graph.nodes)  # type: ignore[misc]
+    needed = set(targets)
+    for t in targets:
+        needed |= nx.ancestors(dag, t)
+    if outputs is None and untils:
+        requested = {n: r for n, r in graph.outputs.items() if r.node in needed}
+    order = [n for n in nx.lexicographical_topological_sort(dag) if n in needed]
+    return order, requested
+
+
+class _Run:
+    def __init__(self, graph: Graph, order: list[str], requested: dict[str, PortRef], inputs: dict[str, Any],
+                 params: dict[str, dict[str, Any]], cache: Cache | None, executor: Executor,
+                 observer: Observer) -> None:
+        self.g = graph
+        self.order = order
+        self.requested = requested
+        self.inputs = inputs
+        self.params = params
+        self.cache = cache
+        self.executor = executor
+        self.observer = observer
+        self.hasher = FileHasher(cache.files if cache is not None else None)
+        self.specs = {nid: graph.spec(nid) for nid in order}
+        # per node and input port: ("node", src, port) / ("input", name) / None
+        self.sources: dict[str, dict[str, tuple[str, str] | None]] = {}
+        self.consumers = collections.Counter()
+        for nid in order:
+            inst = graph.nodes[nid]
+            src: dict[str, tuple[str, str] | None] = {}
+            ups = set()
+            for port in self.specs[nid].inputs:
+                ref = inst.inputs.get(port)
+                if ref is None:
+                    src[port] = None
+                elif ref.is_graph_input:
+                    src[port] = ("$", ref.port)
+                else:
+                    src[port] = (ref.node, graph.output_port(ref))  # type: ignore[assignment]
+                    ups.add(ref.node)
+            self.sources[nid] = src
+            for u in ups:
+                self.consumers[u] += 1
+        self.upstream = {nid: {s[0] for s in self.sources[nid].values() if s and s[0] != "$"} for nid in order}
+        self.downstream: dict[str, list[str]] = {nid: [] for nid in order}
+        for nid in order:
+            for u in sorted(self.upstream[nid]):
+                self.downstream[u].append(nid)
+        self.keep = {r.node for r in requested.values()}
+        self.keys: dict[str, str] = {}
+        self.hashes: dict[tuple[str, str], str] = {}
+        self.objects: dict[tuple[str, str], str] = {}
+        self.values: dict[str, dict[str, Any]] = {}
+        self.input_hashes: dict[str, str] = {}
+        self.node_locks = {nid: threading.Lock() for nid in order}
+        self.cancel = threading.Event()
+        self.failure: HairgraphError | None = None
+        self.reports: dict[str, dict[str, Any]] = {
+            nid: {"type": self.specs[nid].name, "status": "queued", "cache_hit": False, "key": None,
+                  "seconds": None} for nid in order}
+
+    # ------------------------------------------------------------------ events
+    def _state(self, nid: str, state: str, *, seconds: float | None = None, error: str | None = None) -> None:
+        rep = self.reports[nid]
+        rep["status"] = state
+        if seconds is not None:
+            rep["seconds"] = round(seconds, 6)
+        if error is not None:
+            rep["error"] = error
+        self.observer.node_state(nid, state, seconds=seconds, error=error)
+
+    def _progress(self, nid: str, done: float, total: float | None, message: str) -> None:
+        self.observer.node_progress(nid, done, total, message)
+
+    # ------------------------------------------------------------------ keys
+    def _input_hash(self, nid: str, port: str) -> str | None:
+        src = self.sources[nid][port]
+        if src is None:
+            return None
+        if src[0] == "$":
+            name = src[1]
+            h = self.input_hashes.get(name)
+            if h is None:
+                h = self.input_hashes[name] = content_hash(self.inputs[name])
+            return h
+        return self.hashes[src]
+
+    def _key(self, nid: str) -> str:
+        spec = self.specs[nid]
+        key_params = {}
+        for name, value in self.params[nid].items():
+            kind = spec.params[name].path_kind
+            if kind is not None and isinstance(value, os.PathLike):
+                try:
+                    if kind == "file":
+                        key_params[name] = {"$file": [pathlib.Path(value).name, self.hasher.file_hash(value)]}
+                    else:
+                        key_params[name] = {"$folder": self.hasher.folder_hash(value)}
+                except HairgraphError as exc:
+                    raise NodeError(str(exc), input=name, node=nid) from None
+            else:
+                key_params[name] = _jsonable(value)
+        h = Hasher()
+        h.update_str(b"C", CACHE_FORMAT)
+        h.update_str(b"N", spec.name)
+        h.update_str(b"V", str(spec.version))
+        h.update_str(b"P", canonical_json(key_params))
+        for port in spec.inputs:
+            h.update_str(b"I", port)
+            h.update_str(b"H", self._input_hash(nid, port) or "-")
+        return h.hexdigest()
+
+    # ------------------------------------------------------------------ cache
+    def _adopt(self, nid: str, entry: dict[str, Any]) -> bool:
+        outs = entry.get("outputs")
+        spec = self.specs[nid]
+        if not isinstance(outs, dict) or set(outs) != set(spec.outputs):
+            return False
+        try:
+            found = {p: (str(o["object"]), str(o["hash"])) for p, o in outs.items()}
+        except (KeyError, TypeError):
+            return False
+        for port, (oid, h) in found.items():
+            self.objects[(nid, port)] = oid
+            self.hashes[(nid, port)] = h
+        return True
+
+    def _load_objects(self, nid: str) -> dict[str, Any] | None:
+        if self.cache is None:
+            return None
+        vals = {}
+        for port in self.specs[nid].outputs:
+            oid = self.objects.get((nid, port))
+            data = self.cache.get_object(oid) if oid else None
+            if data is None:
+                return None
+            try:
+                vals[port] = load(data)
+            except Exception as exc:  # e.g. a port type no longer registered
+                log.warning("node %s: cached output %r unreadable (%s)", nid, port, exc)
+                return None
+        return vals
+
+    def materialise(self, nid: str) -> dict[str, Any]:
+        """The output values of a finished node: in memory, else from the store (verified);
+        a missing or corrupted object is recomputed."""
+        with self.node_locks[nid]:
+            vals = self.values.get(nid)
+            if vals is not None:
+                return vals
+            vals = self._load_objects(nid)
+            if vals is None:
+                log.warning("node %s: cached result missing or corrupted; recomputing", nid)
+                self.reports[nid]["recomputed"] = True
+                self._compute(nid, recovering=True)
+                return self.values[nid]
+            self.values[nid] = vals
+            return vals
+
+    def _input_value(self, nid: str, port: str) -> Any:
+        src = self.sources[nid][port]
+        if src is None:
+            return None
+        if src[0] == "$":
+            return self.inputs[src[1]]
+        return self.materialise(src[0])[src[1]]
+
+    def _acquire(self, lock: Any) -> None:
+        while True:
+            try:
+                lock.acquire(timeout=0.2)
+                return
+            except TimeoutError:
+                if self.cancel.is_set():
+                    raise KeyboardInterrupt("cancelled while waiting for the cache lock") from None
+
+    def _compute(self, nid: str, *, recovering: bool = False) -> tuple[str, float]:
+        key = self.keys[nid]
+        spec = self.specs[nid]
+        lock = self.cache.lock(key) if self.cache is not None else None
+        if lock is not None:
+            self._acquire(lock)
+        try:
+            if self.cache is not None:
+                entry = self.cache.get_entry(key)
+                if entry is not None and self._adopt(nid, entry):
+                    if not recovering:
+                        return "cached", 0.0
+                    vals = self._load_objects(nid)
+                    if vals is not None:
+                        self.values[nid] = vals
+                        return "cached", 0.0
+            inputs = {port: self._input_value(nid, port) for port in spec.inputs}
+            if not recovering:
+                self._state(nid, "running")
+            ctx = Context(nid, on_progress=self._progress, cancelled=self.cancel.is_set)
+            t0 = time.perf_counter()
+            outputs = run_task(Task(nid, spec, self.params[nid], inputs, key), ctx)
+            seconds = time.perf_counter() - t0
+            self._store(nid, key, inputs, outputs, seconds)
+            return "done", seconds
+        finally:
+            if lock is not None:
+                lock.release()
+
+    def _store(self, nid: str, key: str, inputs: dict[str, Any], outputs: dict[str, Any], seconds: float) -> None:
+        spec = self.specs[nid]
+        entry_outputs = {}
+        for port, value in outputs.items():
+            h = oid = None
+            if value is None:
+                h = _NONE_HASH
+            else:
+                for in_port, in_value in inputs.items():
+                    if in_value is value:  # a pass-through: reuse the input's hash (and object)
+                        h = self._input_hash(nid, in_port)
+                        src = self.sources[nid][in_port]
+                        if src is not None and src[0] != "$":
+                            oid = self.objects.get(src)
+                        break
+            if h is None:
+                h = content_hash(value)
+            if self.cache is not None and oid is None:
+                try:
+                    data = dump(value)
+                except HairgraphError as exc:
+                    raise NodeError(f"output {port!r} cannot be cached: {exc}", node=nid) from exc
+                oid = self.cache.put_object(data)
+            self.hashes[(nid, port)] = h
+            if oid is not None:
+                self.objects[(nid, port)] = oid
+            entry_outputs[port] = {"object": oid, "hash": h, "type": type_name(spec.outputs[port].type)}
+        self.values[nid] = outputs
+        if self.cache is not None:
+            self.cache.put_entry(key, {"node": spec.name, "version": spec.version, "outputs": entry_outputs,
+                                       "seconds": round(seconds, 6), "created": time.time()})
+
+    # ------------------------------------------------------------------ scheduling
+    def _work(self, nid: str) -> tuple[str, float]:
+        if self.cancel.is_set():
+            raise KeyboardInterrupt("cancelled")
+        return self._compute(nid)
+
+    def _release_inputs(self, nid: str) -> None:
+        for u in self.upstream[nid]:
+            self.consumers[u] -= 1
+            if self.consumers[u] <= 0 and u not in self.keep:
+                self.values.pop(u, None)
+
+    def _fail(self, nid: str, exc: BaseException) -> None:
+        if isinstance(exc, NodeError):
+            err = exc if exc.node else exc.with_node(nid)
+        elif isinstance(exc, HairgraphError):
+            err = NodeError(str(exc), node=nid)
+            err.__cause__ = exc
+        else:
+            err = NodeError(f"{type(exc).__name__}: {exc}", node=nid)
+            err.__cause__ = exc
+        self._state(nid, "failed", error=str(err))
+        if self.failure is None:
+            self.failure = err
+        self.cancel.set()
+
+    def run(self) -> None:
+        waiting = {nid: len(self.upstream[nid]) for nid in self.order}
+        ready = collections.deque(nid for nid in self.order if waiting[nid] == 0)
+        running: dict[concurrent.futures.Future, str] = {}
+
+        def finished(nid: str, status: str, seconds: float) -> None:
+            self.reports[nid]["cache_hit"] = status == "cached"
+            self._state(nid, status, seconds=seconds)
+            self._release_inputs(nid)
+            for d in self.downstream[nid]:
+                waiting[d] -= 1
+                if waiting[d] == 0:
+                    ready.append(d)
+
+        try:
+            while True:
+                while ready and not self.cancel.is_set():
+                    nid = ready.popleft()
+                    try:
+                        key = self.keys[nid] = self._key(nid)
+                    except Exception as exc:
+                        self._fail(nid, exc)
+                        break
+                    self.reports[nid]["key"] = key
+                    if self.cache is not None:
+                        entry = self.cache.get_entry(key)
+                        if entry is not None and self._adopt(nid, entry):
+                            finished(nid, "cached", 0.0)
+                            continue
+                    running[self.executor.submit(self._work, nid)] = nid
+                if not running:
+                    break
+                done, _ = concurrent.futures.wait(running, timeout=0.25,
+                                                  return_when=concurrent.futures.FIRST_COMPLETED)
+                for fut in done:
+                    nid = running.pop(fut)
+                    if fut.cancelled():
+                        self._state(nid, "cancelled")
+                        continue
+                    exc = fut.exception()
+                    if exc is None:
+                        status, seconds = fut.result()
+                        finished(nid, status, seconds)
+                    elif isinstance(exc, KeyboardInterrupt):
+                        self._state(nid, "cancelled")
+                    else:
+                        self._fail(nid, exc)
+                if self.cancel.is_set():
+                    for fut in running:
+                        fut.cancel()
+        except KeyboardInterrupt:
+            self.cancel.set()
+            for fut in running:
+                fut.cancel()
+            for fut, nid in running.items():
+                if fut.cancelled():
+                    self._state(nid, "cancelled")
+            # let running nodes stop at their next check (a second Ctrl-C leaves at once)
+            concurrent.futures.wait([f for f in running if not f.cancelled()])
+            for fut, nid in running.items():
+                if not fut.cancelled():
+                    if fut.exception() is None:
+                        finished(nid, *fut.result())
+                    else:
+                        self._state(nid, "cancelled")
+            self._mark_skipped()
+            raise
+        self._mark_skipped()
+
+    def _mark_skipped(self) -> None:
+        for nid, rep in self.reports.items():
+            if rep["status"] == "queued":
+                self._state(nid, "skipped")
+
+
+def _resolve(graph: Graph, order: list[str], given: Mapping[str, Any], from_text: bool,
+             input_base: pathlib.Path) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """Graph input values and every needed node's call parameters; GraphError if any is bad."""
+    problems: list[Problem] = []
+    for name in given:
+        if name not in graph.inputs:
+            problems.append(Problem(pointer("inputs"), f"no graph input {name!r} (--input)"
+                                    + _suggest(name, graph.inputs)))
+    used: set[str] = set()
+    for nid in order:
+        inst = graph.nodes[nid]
+        used |= {r.port for r in inst.inputs.values() if r.is_graph_input}
+        used |= {ref for v in inst.params.values() if (ref := _input_ref(v)) is not None}
+    values: dict[str, Any] = {}
+    for name in sorted(used):
+        gi = graph.inputs[name]
+        try:
+            if name in given:
+                values[name] = resolve_input_value(gi, given[name], base_dir=input_base, from_text=from_text)
+            elif gi.has_default:
+                values[name] = resolve_input_value(gi, gi.default, base_dir=graph.base_dir, from_text=False)
+            else:
+                problems.append(Problem(pointer("inputs", name), f"graph input {name!r} ({gi.type}) is required: "
+                                                                 f"--input {name}=..."))
+        except (ValueError, TypeError, KeyError) as exc:
+            problems.append(Problem(pointer("inputs", name), f"input {name!r}: {exc}"))
+    params: dict[str, dict[str, Any]] = {}
+    from ._graph import param_validator
+    for nid in order:
+        spec = graph.spec(nid)
+        inst = graph.nodes[nid]
+        call: dict[str, Any] = {}
+        for pname, pspec in spec.params.items():
+            where = pointer("nodes", nid, "params", pname)
+            if pname in inst.params:
+                raw = inst.params[pname]
+                ref = _input_ref(raw)
+                if ref is not None:
+                    if ref not in values:
+                        continue  # reported above
+                    value = values[ref]
+                    check = os.fspath(value) if isinstance(value, os.PathLike) else value
+                    errs = list(param_validator(spec).iter_errors({pname: check}))
+                    errs = [e for e in errs if e.validator != "required"]
+                    if errs:
+                        problems.append(Problem(where, f"{errs[0].message} (from graph input {ref!r})"))
+                        continue
+                    call[pname] = param_call_value(pspec, value, input_base)
+                else:  # literal: relative paths against the graph file, overrides against the cwd
+                    base = input_base if (nid, pname) in graph.overridden else graph.base_dir
+                    call[pname] = param_call_value(pspec, raw, base)
+            elif not pspec.required:
+                call[pname] = pspec.default
+            else:
+                continue  # reported by validation
+            value = call[pname]
+            kind = pspec.path_kind
+            if kind is not None and isinstance(value, os.PathLike):
+                if kind == "file" and not os.path.isfile(value):
+                    problems.append(Problem(where, f"file not found: {value}"))
+                elif kind == "folder" and not os.path.isdir(value):
+                    problems.append(Problem(where, f"folder not found: {value}"))
+        params[nid] = call
+    if problems:
+        raise GraphError(problems, graph.source)
+    return values, params
+
+
+def execute(graph: Graph | str | os.PathLike | Mapping[str, Any], inputs: Mapping[str, Any] | None = None,
+            overrides: Mapping[str, Any] | None = None, *, out_dir: os.PathLike | str | None = None,
+            cache: Cache | os.PathLike | str | None | Any = _DEFAULT, jobs: int | None = None,
+            outputs: Iterable[str] | None = None, until: str | Iterable[str] | None = None,
+            executor: Executor | None = None, observer: Observer | None = None, check: bool = True,
+            inputs_from_text: bool = False) -> RunResult:
+    """Run a graph.
+
+    Parameters
+    ----------
+    graph : Graph, path or dict
+        The graph (loaded with :func:`load_graph` if it is not a :class:`Graph`).
+    inputs : dict, optional
+        Graph input values by name. Relative paths resolve against the current directory
+        (graph file defaults against the graph file's folder).
+    overrides : dict, optional
+        Parameter values, ``{"node.param": value}``.
+    out_dir : path, optional
+        Where graph outputs of type :class:`Files` are written (None: not written).
+    cache : Cache, path or None
+        The cache (default: :func:`default_cache_dir`); None runs without one.
+    jobs : int, optional
+        Nodes run at once (default: the number of CPUs).
+    outputs : list of str, optional
+        The graph outputs to compute (default: all).
+    until : str, optional
+        Run this node and what it needs.
+    executor : Executor, optional
+        Where node work runs (default: a :class:`LocalExecutor` of ``jobs`` threads).
+    observer : Observer, optional
+        Receives progress events.
+    check : bool
+        Raise the run's :class:`NodeError` if a node failed (else return it in the result).
+    inputs_from_text : bool
+        ``inputs`` are command-line text, parsed per input type.
+
+    Returns
+    -------
+    RunResult
+    """
+    from ._graph import load_graph
+
+    t_start = time.perf_counter()
+    if not isinstance(graph, Graph):
+        graph = load_graph(graph, validate=False)
+    if overrides:
+        graph = graph.with_overrides(overrides)
+    graph.validate()
+    order, requested = plan(graph, outputs, until)
+    input_values, params = _resolve(graph, order, dict(inputs or {}), inputs_from_text, pathlib.Path.cwd())
+    if cache is _DEFAULT:
+        cache = Cache()
+    elif cache is not None and cache is not False and not isinstance(cache, Cache):
+        cache = Cache(cache)
+    elif cache is False:
+        cache = None
+    observer = observer or Observer()
+    own_executor = executor is None
+    executor = executor or LocalExecutor(jobs)
+    run = _Run(graph, order, requested, input_values, params, cache, executor, observer)
+    observer.run_started({nid: run.specs[nid].name for nid in order})
+    result_outputs: dict[str, Any] = {}
+    files: list[pathlib.Path] = []
+    output_report: dict[str, Any] = {}
+    status = "ok"
+    try:
+        run.run()
+        if run.failure is None:
+            written: dict[str, str] = {}
+            for name, ref in requested.items():
+                port = graph.output_port(ref)
+                value = run.materialise(ref.node)[port]  # type: ignore[arg-type]
+                result_outputs[name] = value
+                rep = {"node": ref.node, "port": port, "type": type_name(type(value)) if value is not None else None,
+                       "hash": run.hashes.get((ref.node, port))}  # type: ignore[arg-type]
+                if isinstance(value, Files) and out_dir is not None:
+                    for fname, blob in value.items():
+                        if fname in written and written[fname] != name:
+                            raise HairgraphError(f"outputs {written[fname]!r} and {name!r} both write {fname!r}")
+                        written[fname] = name
+                    paths = write_files(value, out_dir)
+                    files += paths
+                    rep["files"] = [str(p) for p in paths]
+                output_report[name] = rep
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    except HairgraphError as exc:
+        if run.failure is None:
+            run.failure = exc
+    finally:
+        if own_executor:
+            executor.shutdown(cancel_pending=True)
+        if status == "ok" and run.failure is not None:
+            status = "failed"
+        report = {
+            "format": REPORT_FORMAT, "graph": graph.source, "status": status,
+            "seconds": round(time.perf_counter() - t_start, 6), "jobs": executor.jobs,
+            "cache": str(cache.root) if cache is not None else None,
+            "out": str(pathlib.Path(out_dir).resolve()) if out_dir is not None else None,
+            "nodes": run.reports, "outputs": output_report,
+        }
+        if run.failure is not None:
+            report["error"] = str(run.failure)
+        observer.run_finished(report)
+    result = RunResult(result_outputs, report, files, run.failure)
+    if run.failure is not None:
+        run.failure.result = result  # type: ignore[attr-defined]
+        if check:
+            raise run.failure
+    return result

@@ -1,0 +1,349 @@
+"""The ``hairgraph`` command line: a thin layer over the Python API.
+
+Exit codes: 0 success, 1 a node failed, 2 an invalid graph or usage, 130 interrupted.
+Other packages add subcommands through the ``hairgraph.commands`` entry-point group: each
+entry point is a callable taking the argparse subparsers object; it adds one parser and
+sets its handler with ``parser.set_defaults(func=handler)``, ``handler(args) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import pathlib
+import sys
+from typing import Any, Sequence
+
+from . import __version__
+from ._cache import Cache, default_cache_dir, format_size, parse_size
+from ._errors import GraphError, HairgraphError, NodeError
+from ._plugins import command_entry_points, load_plugins
+
+__all__ = ["main", "build_parser"]
+
+EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+log = logging.getLogger("hairgraph.cli")
+
+
+def _key_value(text: str, what: str) -> tuple[str, str]:
+    name, eq, value = text.partition("=")
+    if not eq or not name:
+        raise argparse.ArgumentTypeError(f"{what} must be NAME=VALUE, got {text!r}")
+    return name.strip(), value
+
+
+def _input_arg(text: str) -> tuple[str, str]:
+    return _key_value(text, "--input")
+
+
+def _set_arg(text: str) -> tuple[str, Any]:
+    name, value = _key_value(text, "--set")
+    if "." not in name:
+        raise argparse.ArgumentTypeError(f"--set takes NODE.PARAM=VALUE, got {text!r}")
+    try:
+        return name, json.loads(value)
+    except ValueError:
+        return name, value  # a bare string
+
+
+def _size_arg(text: str) -> int:
+    try:
+        return parse_size(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _jobs_arg(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--jobs takes a positive integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--jobs takes a positive integer, got {text!r}")
+    return n
+
+
+def _print_problems(err: GraphError) -> None:
+    print(f"error: {err.source + ': ' if err.source else ''}{len(err.problems)} problem(s)", file=sys.stderr)
+    for p in err.problems:
+        print(f"  {p}", file=sys.stderr)
+
+
+def _load(path: str) -> Any:
+    from ._graph import load_graph
+
+    load_plugins()
+    return load_graph(path, validate=False)
+
+
+# --------------------------------------------------------------------------- execute
+
+
+def cmd_execute(args: argparse.Namespace) -> int:
+    from ._display import make_observer
+    from ._run import execute
+
+    graph = _load(args.graph)
+    overrides = dict(args.set or [])
+    inputs = dict(args.input or [])
+    cache = None if args.no_cache else Cache(args.cache) if args.cache else Cache()
+    observer, live = make_observer(quiet=args.quiet, force_plain=args.plain)
+    result = None
+    interrupted = False
+    try:
+        with live:
+            result = execute(graph, inputs, overrides, out_dir=args.out, cache=cache, jobs=args.jobs,
+                             outputs=args.output, until=args.until, observer=observer, check=False,
+                             inputs_from_text=True)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        report = getattr(observer, "report", None) or (result.report if result is not None else None)
+        if args.report and report is not None:
+            pathlib.Path(args.report).parent.mkdir(parents=True, exist_ok=True)
+            pathlib.Path(args.report).write_text(json.dumps(report, indent=2) + "\n")
+    if interrupted:
+        print("interrupted: finished nodes are cached; rerun to continue", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    assert result is not None
+    if not result.ok:
+        err = result.error
+        print(f"error: {err}", file=sys.stderr)
+        if args.verbose and err is not None and err.__cause__ is not None:
+            import traceback
+
+            traceback.print_exception(err.__cause__, file=sys.stderr)
+        return EXIT_NODE_FAILED
+    if not args.quiet:
+        nodes = result.report["nodes"].values()
+        hits = sum(1 for n in nodes if n["cache_hit"])
+        ran = sum(1 for n in nodes if n["status"] == "done")
+        print(f"ok: {ran} node(s) run, {hits} from the cache, {result.report['seconds']:.2f} s", file=sys.stderr)
+        for name, rep in result.report["outputs"].items():
+            value = result.outputs.get(name)
+            if "files" in rep:
+                print(f"{name}: {len(rep['files'])} file(s) in {result.report['out']}")
+                for f in rep["files"]:
+                    print(f"  {os.path.relpath(f)}")
+            elif isinstance(value, (int, float, str, bool)) and len(repr(value)) < 200:
+                print(f"{name}: {value!r}")
+            else:
+                print(f"{name}: {rep['type']} {rep['hash']}")
+    return EXIT_OK
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    graph = _load(args.graph)
+    graph.validate()
+    print(f"{args.graph}: valid ({len(graph.nodes)} node(s), {len(graph.inputs)} input(s), "
+          f"{len(graph.outputs)} output(s))")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- nodes
+
+
+def node_description(spec: Any) -> dict[str, Any]:
+    """A node type as JSON (what ``hairgraph nodes --json`` prints)."""
+    return {
+        "name": spec.name, "version": spec.version, "module": spec.module, "summary": spec.summary,
+        "doc": spec.doc,
+        "inputs": {n: {"type": p.type_name, "optional": p.optional, "doc": p.doc} for n, p in spec.inputs.items()},
+        "outputs": {n: {"type": p.type_name, "optional": p.optional} for n, p in spec.outputs.items()},
+        "params": spec.params_schema()["properties"],
+        "required_params": [n for n, p in spec.params.items() if p.required],
+    }
+
+
+def cmd_nodes(args: argparse.Namespace) -> int:
+    import difflib
+
+    from ._node import registered_nodes
+
+    load_plugins()
+    specs = registered_nodes()
+    if args.type:
+        spec = specs.get(args.type)
+        if spec is None:
+            matches = sorted(n for n in specs if n.startswith(args.type + ".") or n.startswith(args.type))
+            if not matches:
+                close = difflib.get_close_matches(args.type, specs, n=3)
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                print(f"error: no node type {args.type!r}{hint}", file=sys.stderr)
+                return EXIT_USAGE
+            specs = {n: specs[n] for n in matches}
+        else:
+            d = node_description(spec)
+            if args.json:
+                print(json.dumps(d, indent=2))
+                return EXIT_OK
+            print(f"{spec.name}  (version {spec.version}, {spec.module})\n")
+            print(spec.doc.strip() or "(no documentation)")
+            print("\nInputs:" if spec.inputs else "\nInputs: none")
+            for n, p in spec.inputs.items():
+                print(f"  {n}: {p.type_name}{' (optional)' if p.optional else ''}" + (f" - {p.doc}" if p.doc else ""))
+            print("Outputs:")
+            for n, p in spec.outputs.items():
+                print(f"  {n}: {p.type_name}{' (optional)' if p.optional else ''}")
+            print("Parameters:" if spec.params else "Parameters: none")
+            for n, schema in d["params"].items():
+                s = dict(schema)
+                desc = s.pop("description", "")
+                default = f" = {json.dumps(s.pop('default'))}" if "default" in s else " (required)"
+                print(f"  {n}{default}  {json.dumps(s)}" + (f"\n      {desc}" if desc else ""))
+            return EXIT_OK
+    if args.json:
+        print(json.dumps({n: node_description(s) for n, s in sorted(specs.items())}, indent=2))
+        return EXIT_OK
+    width = max((len(n) for n in specs), default=0)
+    for name, spec in sorted(specs.items()):
+        ins = ", ".join(f"{n}: {p.type_name}{'?' if p.optional else ''}" for n, p in spec.inputs.items())
+        outs = ", ".join(f"{n}: {p.type_name}" for n, p in spec.outputs.items())
+        print(f"{name:<{width}}  ({ins}) -> {outs}")
+        if spec.summary:
+            print(f"{'':<{width}}  {spec.summary}")
+    from ._plugins import plugin_errors
+
+    for name, err in plugin_errors().items():
+        print(f"warning: node library {name!r} failed to load: {err}", file=sys.stderr)
+    return EXIT_OK
+
+
+def cmd_graph(args: argparse.Namespace) -> int:
+    from ._diagram import to_dot, to_mermaid
+
+    graph = _load(args.graph)
+    text = to_dot(graph) if args.format == "dot" else to_mermaid(graph)
+    if args.output:
+        pathlib.Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- cache
+
+
+def cmd_cache(args: argparse.Namespace) -> int:
+    cache = Cache(args.cache) if args.cache else Cache(default_cache_dir())
+    if args.cache_command == "info":
+        info = cache.info()
+        if args.json:
+            print(json.dumps(info, indent=2))
+        else:
+            print(f"path:    {info['path']}\nformat:  {info['format']}\nentries: {info['entries']}\n"
+                  f"objects: {info['objects']}\nsize:    {format_size(info['bytes'])}")
+    elif args.cache_command == "clear":
+        out = cache.clear()
+        print(f"removed {out['removed_entries']} entries, {out['removed_objects']} objects "
+              f"({format_size(out['freed_bytes'])})")
+    elif args.cache_command == "gc":
+        out = cache.gc(args.max_size)
+        print(f"removed {out['removed_entries']} entries, {out['removed_objects']} objects "
+              f"({format_size(out['freed_bytes'])}); {out['entries']} entries, {format_size(out['bytes'])} kept")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hairgraph", description="Run graphs of typed hairgraph nodes with a content-hash cache.",
+        epilog="Exit codes: 0 ok, 1 a node failed, 2 invalid graph or usage.")
+    parser.add_argument("--version", action="version", version=f"hairgraph {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log more (and show tracebacks)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("execute", help="run a graph", description="Run a graph: compute its outputs, write its "
+                       "files into --out, reuse cached results.")
+    p.add_argument("graph", metavar="GRAPH", help="graph file (JSON, format hairgraph/1)")
+    p.add_argument("--input", "-i", action="append", type=_input_arg, metavar="NAME=VALUE",
+                   help="a graph input (relative paths against the current directory); repeatable")
+    p.add_argument("--set", "-s", action="append", type=_set_arg, metavar="NODE.PARAM=VALUE",
+                   help="override a parameter (VALUE is JSON, or a bare string); repeatable")
+    p.add_argument("--out", "-o", default="out", metavar="DIR", help="output folder for files (default: ./out)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--cache", metavar="DIR", help=f"cache folder (default: $HAIRGRAPH_CACHE or {default_cache_dir()})")
+    g.add_argument("--no-cache", action="store_true", help="run without a cache")
+    p.add_argument("--jobs", "-j", type=_jobs_arg, default=None, metavar="N",
+                   help=f"nodes run at once (default: {os.cpu_count()})")
+    p.add_argument("--report", metavar="FILE.json", help="write the run report (per node: cache hit, key, seconds)")
+    p.add_argument("--output", action="append", metavar="NAME", help="compute only this graph output; repeatable")
+    p.add_argument("--until", action="append", metavar="NODE", help="run only this node and what it needs")
+    p.add_argument("--plain", action="store_true", help="plain log lines even on a terminal")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress display")
+    p.set_defaults(func=cmd_execute)
+
+    p = sub.add_parser("validate", help="check a graph without running it",
+                       description="Check a graph; every problem is listed with its location in the file.")
+    p.add_argument("graph", metavar="GRAPH")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("nodes", help="list node types, or describe one",
+                       description="List the node types (ports, types, parameters, defaults, docs).")
+    p.add_argument("type", nargs="?", metavar="TYPE", help="a node type (or a family prefix)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=cmd_nodes)
+
+    p = sub.add_parser("graph", help="draw a graph (DOT or Mermaid)", description="Print a diagram of a graph.")
+    p.add_argument("graph", metavar="GRAPH")
+    p.add_argument("--format", "-f", choices=("dot", "mermaid"), default="dot")
+    p.add_argument("--output", "-o", metavar="FILE", help="write to FILE instead of stdout")
+    p.set_defaults(func=cmd_graph)
+
+    p = sub.add_parser("cache", help="inspect or trim the cache", description="Inspect, clear or trim the cache.")
+    p.add_argument("--cache", metavar="DIR", help="cache folder (default: $HAIRGRAPH_CACHE or the user cache dir)")
+    csub = p.add_subparsers(dest="cache_command", metavar="ACTION", required=True)
+    c = csub.add_parser("info", help="location, entries, objects, size")
+    c.add_argument("--json", action="store_true")
+    csub.add_parser("clear", help="remove everything")
+    c = csub.add_parser("gc", help="evict least recently used entries down to a size")
+    c.add_argument("--max-size", type=_size_arg, required=True, metavar="SIZE", help="e.g. 500M, 20G")
+    p.set_defaults(func=cmd_cache)
+
+    for ep in command_entry_points():
+        try:
+            ep.load()(sub)
+        except Exception as exc:  # one broken extension must not take the CLI down
+            log.warning("command %r (%s) failed to load: %s", ep.name, ep.value, exc)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``hairgraph`` console script; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if getattr(args, "func", None) is None:
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        code = args.func(args)
+    except GraphError as err:
+        _print_problems(err)
+        return EXIT_USAGE
+    except NodeError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_NODE_FAILED
+    except HairgraphError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # `hairgraph nodes | head`
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_OK
+    return EXIT_OK if code is None else int(code)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
