@@ -1,0 +1,412 @@
+"""Strand accuracy against ground truth (contracts.md, "Strand accuracy metrics").
+
+Both strand sets are resampled to the same segment length and sampled as points with unit
+directions (each vertex but the tip, direction to the next vertex). A point is matched at
+(d, theta) when the other set has a point within d whose direction differs by at most
+theta: signed (direction matters, root to tip) or unsigned (|cos|). Matching queries the
+k nearest neighbours within the largest d in a SciPy KD-tree once per side and tests every
+threshold and both variants on them at once, vectorised.
+
+Beyond the contract's precision / recall / F1 and strand consistency, :func:`strand_metrics`
+reports what the paper claims qualitatively (§6.3, figure 11): the orientation error on the
+visible surface (the outer ``surface_depth`` mm of the hair), the uniformity of the strand
+density inside the hair region (coefficient of variation of points per voxel), coverage
+(share of hair-region voxels the prediction reaches), and the points that left the hair
+region (inside the head, outside the shell).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..types import Mesh, Strands, VoxelGrid, VOXEL_HAIR
+
+__all__ = ["DEFAULT_THRESHOLDS", "Samples", "sample_strands", "match_samples", "strand_metrics",
+           "hair_region_grid", "RegionGrid"]
+
+#: (distance mm, angle degrees) pairs of contracts.md.
+DEFAULT_THRESHOLDS: tuple[tuple[float, float], ...] = ((2.0, 20.0), (3.0, 30.0), (4.0, 40.0), (4.0, 90.0))
+VARIANTS = ("signed", "unsigned")
+_CHUNK = 400_000  # query points per KD-tree call: bounds the (chunk, k) neighbour arrays
+
+
+@dataclasses.dataclass(frozen=True)
+class Samples:
+    """Strand points with unit directions: positions (M, 3) float64, directions (M, 3)
+    float64, the strand of each point (M,) int64, and the number of strands."""
+
+    positions: np.ndarray
+    directions: np.ndarray
+    strand: np.ndarray
+    n_strands: int
+
+    def __len__(self) -> int:
+        return int(len(self.positions))
+
+
+def sample_strands(strands: Strands, segment_length: float = 1.0) -> Samples:
+    """Resample to ``segment_length`` and take every vertex but the tip with its unit
+    direction to the next vertex; zero-length segments (repeated points) are dropped."""
+    from ..strands import resample_polylines
+
+    counts = np.asarray(strands.counts, np.int64)
+    if len(counts) == 0 or counts.sum() == 0:
+        return Samples(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64), len(counts))
+    pts, new_counts, _ = resample_polylines(np.asarray(strands.points, np.float64), counts,
+                                            segment_length=float(segment_length))
+    new_counts = np.asarray(new_counts, np.int64)
+    offsets = np.concatenate([[0], np.cumsum(new_counts)])
+    is_tip = np.zeros(len(pts), bool)
+    is_tip[offsets[1:][new_counts > 0] - 1] = True
+    start = np.flatnonzero(~is_tip)
+    d = pts[start + 1] - pts[start]
+    length = np.linalg.norm(d, axis=1)
+    keep = length > 1e-9
+    start, d, length = start[keep], d[keep], length[keep]
+    strand = np.repeat(np.arange(len(new_counts), dtype=np.int64), new_counts)[start]
+    return Samples(pts[start], d / length[:, None], strand, len(counts))
+
+
+def _tree(samples: Samples):
+    from scipy.spatial import cKDTree
+    # unbalanced, uncompact: several times faster to build on millions of points, queries alike
+    return cKDTree(samples.positions, leafsize=32, balanced_tree=False, compact_nodes=False)
+
+
+def match_samples(query: Samples, ref: Samples, thresholds: Sequence[tuple[float, float]] = DEFAULT_THRESHOLDS, *,
+                  neighbours: int = 8, tree=None) -> dict:
+    """Match every query point against the reference points.
+
+    Parameters
+    ----------
+    query, ref : Samples
+    thresholds : sequence of (distance mm, angle deg)
+    neighbours : int
+        k: the nearest reference points (within the largest distance) tested per query.
+    tree : scipy.spatial.cKDTree, optional
+        A tree over ``ref.positions`` to reuse.
+
+    Returns
+    -------
+    dict
+        ``matched`` (T, 2, M) bool (threshold, variant signed/unsigned, point);
+        ``strand`` (T, 2, M) int64, the reference strand of the nearest passing neighbour
+        (-1 if none); ``nearest_distance`` (M,) and ``nearest_cos`` (M,) of the nearest
+        reference point (inf / nan when none lies within the largest distance).
+
+    Notes
+    -----
+    Exact whenever a point has fewer than k reference points within d; where more lie
+    within d, only the k nearest are tested (a crossing strand closer than every
+    well-aligned one can hide a match), which at 1 mm sampling and k = 8 is rare.
+    """
+    T, M = len(thresholds), len(query)
+    matched = np.zeros((T, 2, M), bool)
+    strand = np.full((T, 2, M), -1, np.int64)
+    nearest_distance = np.full(M, np.inf)
+    nearest_cos = np.full(M, np.nan)
+    if M == 0 or len(ref) == 0:
+        return dict(matched=matched, strand=strand, nearest_distance=nearest_distance, nearest_cos=nearest_cos)
+    if tree is None:
+        tree = _tree(ref)
+    k = max(1, min(int(neighbours), len(ref)))
+    d_max = max(d for d, _ in thresholds)
+    cos_t = np.cos(np.radians([a for _, a in thresholds]))
+    dist_t = np.array([d for d, _ in thresholds], np.float64)
+    ref_dir = ref.directions.astype(np.float32)
+    for lo in range(0, M, _CHUNK):
+        hi = min(lo + _CHUNK, M)
+        dist, idx = tree.query(query.positions[lo:hi], k=k, distance_upper_bound=d_max * (1 + 1e-12), workers=-1)
+        dist = dist.reshape(hi - lo, k)
+        idx = idx.reshape(hi - lo, k)
+        found = idx < len(ref)
+        idx_c = np.where(found, idx, 0)
+        cos = np.einsum("mkc,mc->mk", ref_dir[idx_c], query.directions[lo:hi].astype(np.float32))
+        nearest_distance[lo:hi] = dist[:, 0]
+        nearest_cos[lo:hi] = np.where(found[:, 0], cos[:, 0], np.nan)
+        ref_strand = ref.strand[idx_c]
+        for t in range(T):
+            near = found & (dist <= dist_t[t])
+            for v, c in enumerate((cos, np.abs(cos))):
+                ok = near & (c >= cos_t[t] - 1e-6)  # 90 deg: cos 6e-17 must accept perpendicular
+                any_ok = ok.any(axis=1)
+                first = np.argmax(ok, axis=1)  # neighbours come sorted by distance
+                matched[t, v, lo:hi] = any_ok
+                strand[t, v, lo:hi] = np.where(any_ok, ref_strand[np.arange(hi - lo), first], -1)
+    return dict(matched=matched, strand=strand, nearest_distance=nearest_distance, nearest_cos=nearest_cos)
+
+
+def _consistency(truth: Samples, matched: np.ndarray, pred_strand: np.ndarray) -> tuple[float | None, int]:
+    """Per ground-truth strand, the share of its matched points that match its single
+    most-matched predicted strand, averaged over the strands with any matched point."""
+    gt = truth.strand[matched]
+    pr = pred_strand[matched]
+    if len(gt) == 0:
+        return None, 0
+    n_pred = int(pr.max()) + 1
+    pairs, pair_counts = np.unique(gt * n_pred + pr, return_counts=True)
+    pair_gt = pairs // n_pred
+    best = np.zeros(truth.n_strands, np.int64)
+    np.maximum.at(best, pair_gt, pair_counts)
+    total = np.bincount(gt, minlength=truth.n_strands)
+    has = total > 0
+    return float(np.mean(best[has] / total[has])), int(has.sum())
+
+
+def _ratio(num: float, den: float) -> float | None:
+    return float(num) / float(den) if den else None
+
+
+def _f1(p: float | None, r: float | None) -> float | None:
+    if p is None or r is None:
+        return None
+    return 2 * p * r / (p + r) if p + r > 0 else 0.0
+
+
+# --------------------------------------------------------------------------- the hair region
+
+
+@dataclasses.dataclass(frozen=True)
+class RegionGrid:
+    """The hair region on a regular grid: voxel (i, j, k) centred at ``origin + edge *
+    (i, j, k)``; ``region`` (X, Y, Z) bool; ``depth`` (X, Y, Z) float mm from the outside of
+    the hair (0 outside); ``head`` (X, Y, Z) bool voxels inside the head (if known);
+    ``source`` says what defined the region."""
+
+    origin: np.ndarray
+    edge: float
+    region: np.ndarray
+    depth: np.ndarray
+    head: np.ndarray
+    source: str
+
+    def index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Voxel indices (N, 3) of points and whether each lies inside the grid."""
+        idx = np.floor((np.asarray(points, np.float64) - self.origin) / self.edge + 0.5).astype(np.int64)
+        inside = np.all((idx >= 0) & (idx < np.array(self.region.shape)), axis=1)
+        return idx, inside
+
+    def lookup(self, volume: np.ndarray, points: np.ndarray, fill=0):
+        idx, inside = self.index(points)
+        out = np.full(len(idx), fill, dtype=volume.dtype)
+        i = idx[inside]
+        out[inside] = volume[i[:, 0], i[:, 1], i[:, 2]]
+        return out
+
+    def counts(self, points: np.ndarray) -> np.ndarray:
+        """Points per voxel (X, Y, Z) int64 (points outside the grid ignored)."""
+        idx, inside = self.index(points)
+        i = idx[inside]
+        flat = np.ravel_multi_index((i[:, 0], i[:, 1], i[:, 2]), self.region.shape)
+        return np.bincount(flat, minlength=self.region.size).reshape(self.region.shape)
+
+
+def hair_region_grid(truth_points: np.ndarray, *, edge: float = 2.0, head: Mesh | None = None,
+                     shell: Mesh | None = None, grid: VoxelGrid | None = None, margin: float = 10.0) -> RegionGrid:
+    """The hair region: the grid's hair voxels when a VoxelGrid is given, else inside the
+    shell and outside the head, else the voxels the ground-truth strands occupy (closed and
+    hole-filled). ``depth`` is the distance to the nearest voxel outside the hair that is
+    not head (so the scalp side does not count as surface)."""
+    from scipy import ndimage
+
+    pts = np.asarray(truth_points, np.float64)
+    lo_parts = [pts.min(axis=0)] if len(pts) else []
+    hi_parts = [pts.max(axis=0)] if len(pts) else []
+    if shell is not None:
+        lo_parts.append(shell.vertices.min(axis=0))
+        hi_parts.append(shell.vertices.max(axis=0))
+    if grid is not None:
+        lo_parts.append(grid.origin)
+        hi_parts.append(grid.origin + grid.edge * (np.array(grid.shape) - 1))
+    if not lo_parts:
+        raise ValueError("no ground-truth points and no shell or grid: the hair region is empty")
+    lo = np.min(lo_parts, axis=0) - margin
+    hi = np.max(hi_parts, axis=0) + margin
+    shape = tuple(int(s) for s in np.ceil((hi - lo) / edge).astype(np.int64) + 1)
+    origin = lo
+    centres_axes = [origin[a] + edge * np.arange(shape[a]) for a in range(3)]
+    head_mask = np.zeros(shape, bool)
+    if head is not None:
+        from ..voxels import voxelize_solid
+        head_mask = voxelize_solid(head, origin, edge, shape)
+    if grid is not None:
+        # nearest grid voxel of every centre of ours
+        idx = [np.floor((centres_axes[a] - grid.origin[a]) / grid.edge + 0.5).astype(np.int64) for a in range(3)]
+        ok = [(i >= 0) & (i < grid.shape[a]) for a, i in enumerate(idx)]
+        hair = (grid.labels & VOXEL_HAIR) != 0
+        sub = hair[np.ix_(np.clip(idx[0], 0, grid.shape[0] - 1), np.clip(idx[1], 0, grid.shape[1] - 1),
+                          np.clip(idx[2], 0, grid.shape[2] - 1))]
+        region = sub & ok[0][:, None, None] & ok[1][None, :, None] & ok[2][None, None, :]
+        source = "grid"
+    elif shell is not None:
+        from ..voxels import voxelize_solid
+        region = voxelize_solid(shell, origin, edge, shape) & ~head_mask
+        source = "shell"
+    else:
+        occupied = np.zeros(shape, bool)
+        i = np.floor((pts - origin) / edge + 0.5).astype(np.int64)
+        occupied[i[:, 0], i[:, 1], i[:, 2]] = True
+        region = ndimage.binary_closing(occupied, iterations=2)
+        region = ndimage.binary_fill_holes(region | occupied) & ~head_mask
+        source = "truth"
+    outside = ~region & ~head_mask
+    depth = ndimage.distance_transform_edt(~outside) * edge
+    depth[~region] = 0.0
+    return RegionGrid(origin, float(edge), region, depth, head_mask, source)
+
+
+def _cv(values: np.ndarray) -> float | None:
+    if len(values) < 2 or values.mean() == 0:
+        return None
+    return float(values.std() / values.mean())
+
+
+def _density_cv(region: RegionGrid, mask: np.ndarray, points: np.ndarray, block: int) -> float | None:
+    """CV of points per unit volume over blocks of block^3 voxels, counting only each
+    block's voxels inside ``mask`` and only blocks at least half inside."""
+    counts = np.where(mask, region.counts(points), 0)
+    X, Y, Z = (int(math.ceil(s / block)) * block for s in mask.shape)
+    pad = [(0, X - mask.shape[0]), (0, Y - mask.shape[1]), (0, Z - mask.shape[2])]
+    c = np.pad(counts, pad).reshape(X // block, block, Y // block, block, Z // block, block).sum(axis=(1, 3, 5))
+    v = np.pad(mask, pad).reshape(X // block, block, Y // block, block, Z // block, block).sum(axis=(1, 3, 5))
+    keep = v >= (block ** 3) / 2
+    return _cv(c[keep] / v[keep])
+
+
+def _angles(cos: np.ndarray) -> dict:
+    signed = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    unsigned = np.degrees(np.arccos(np.clip(np.abs(cos), 0, 1)))
+    out = {}
+    for name, a in (("signed", signed), ("unsigned", unsigned)):
+        out[name] = ({"median_deg": float(np.median(a)), "p90_deg": float(np.percentile(a, 90))}
+                     if len(a) else {"median_deg": None, "p90_deg": None})
+    return out
+
+
+def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0,
+                   thresholds: Sequence[tuple[float, float]] = DEFAULT_THRESHOLDS, neighbours: int = 8,
+                   head: Mesh | None = None, shell: Mesh | None = None, grid: VoxelGrid | None = None,
+                   voxel_size: float = 2.0, density_block: int = 3, surface_depth: float = 5.0,
+                   region_metrics: bool = True, details: dict | None = None) -> dict:
+    """Accuracy of predicted strands against ground truth (contracts.md).
+
+    Parameters
+    ----------
+    pred, truth : Strands
+        Predicted and ground-truth strands (mm), root first.
+    segment_length : float
+        Both sets are resampled to this segment length (mm) before sampling.
+    thresholds : sequence of (float, float)
+        (distance mm, angle degrees) pairs; contracts.md's by default.
+    neighbours : int
+        Nearest neighbours tested per point (see :func:`match_samples`).
+    head, shell : Mesh, optional
+        Enable "points inside the head" and "points outside the shell", and shape the hair
+        region (inside the shell, outside the head).
+    grid : VoxelGrid, optional
+        The hair region (``VOXEL_HAIR`` voxels), e.g. from ``voxels.hair_region``.
+    voxel_size : float
+        Voxel edge (mm) of the region grid used for depth and coverage.
+    density_block : int
+        Density is counted on blocks of ``density_block``^3 voxels (6 mm by default).
+    surface_depth : float
+        The "visible surface": hair points at most this deep below the outside (mm).
+    region_metrics : bool
+        Also compute the region metrics (density, coverage, surface orientation, ...).
+    details : dict, optional
+        When given, filled with the arrays behind the numbers (samples, matches, region) for
+        figures.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``format`` ``"hairgraph.eval/1"``; ``thresholds``: one entry per
+        (distance, angle) with ``signed`` and ``unsigned`` precision, recall, f1 and
+        consistency; ``pred`` / ``truth`` sizes; and, with ``region_metrics``,
+        ``surface_orientation``, ``density``, ``coverage``, ``inside_head``,
+        ``outside_shell`` (None where the input it needs is missing). Undefined ratios
+        (an empty set) are None.
+
+    Examples
+    --------
+    >>> m = strand_metrics(strands, strands)  # doctest: +SKIP
+    >>> m["thresholds"][0]["signed"]["f1"]  # doctest: +SKIP
+    1.0
+    """
+    thresholds = tuple((float(d), float(a)) for d, a in thresholds)
+    ps = sample_strands(pred, segment_length)
+    ts = sample_strands(truth, segment_length)
+    pred_tree = _tree(ps) if len(ps) else None
+    truth_tree = _tree(ts) if len(ts) else None
+    prec = match_samples(ps, ts, thresholds, neighbours=neighbours, tree=truth_tree)
+    rec = match_samples(ts, ps, thresholds, neighbours=neighbours, tree=pred_tree)
+    rows = []
+    for t, (d, a) in enumerate(thresholds):
+        row = {"distance_mm": d, "angle_deg": a}
+        for v, variant in enumerate(VARIANTS):
+            p = _ratio(prec["matched"][t, v].sum(), len(ps))
+            r = _ratio(rec["matched"][t, v].sum(), len(ts))
+            cons, n_cons = _consistency(ts, rec["matched"][t, v], rec["strand"][t, v])
+            row[variant] = {"precision": p, "recall": r, "f1": _f1(p, r), "consistency": cons,
+                            "consistency_strands": n_cons}
+        rows.append(row)
+    out = {
+        "format": "hairgraph.eval/1",
+        "segment_length_mm": float(segment_length),
+        "neighbours": int(neighbours),
+        "pred": {"strands": len(pred), "points": len(ps)},
+        "truth": {"strands": len(truth), "points": len(ts)},
+        "thresholds": rows,
+    }
+    if details is not None:
+        details.update(pred_samples=ps, truth_samples=ts, precision_match=prec, recall_match=rec)
+    if not region_metrics:
+        return out
+    if len(ts) == 0 and shell is None and grid is None:
+        out.update(surface_orientation=None, density=None, coverage=None, inside_head=None, outside_shell=None)
+        return out
+    region = hair_region_grid(ts.positions, edge=voxel_size, head=head, shell=shell, grid=grid)
+    # surface orientation: true points in the outer layer against their nearest prediction
+    depth = region.lookup(region.depth, ts.positions, fill=0.0)
+    surface = (depth > 0) & (depth <= surface_depth)
+    near = surface & np.isfinite(rec["nearest_distance"])
+    out["surface_orientation"] = {
+        "depth_mm": float(surface_depth), "truth_points": int(surface.sum()),
+        "matched_fraction": _ratio(near.sum(), surface.sum()),
+        "within_mm": max(d for d, _ in thresholds),
+        **_angles(rec["nearest_cos"][near]),
+    }
+    interior = region.region & (region.depth > surface_depth)
+    out["density"] = {
+        "voxel_mm": float(voxel_size * density_block),
+        "region": region.source,
+        "pred_cv": _density_cv(region, region.region, ps.positions, density_block),
+        "truth_cv": _density_cv(region, region.region, ts.positions, density_block),
+        "pred_interior_cv": _density_cv(region, interior, ps.positions, density_block),
+        "truth_interior_cv": _density_cv(region, interior, ts.positions, density_block),
+    }
+    n_region = int(region.region.sum())
+    pred_counts = region.counts(ps.positions)
+    truth_counts = region.counts(ts.positions)
+    out["coverage"] = {
+        "voxel_mm": float(voxel_size), "region_voxels": n_region,
+        "pred": _ratio(np.sum((pred_counts > 0) & region.region), n_region),
+        "truth": _ratio(np.sum((truth_counts > 0) & region.region), n_region),
+    }
+    if head is not None or shell is not None:
+        from ..voxels import inside_mesh
+    out["inside_head"] = None
+    if head is not None and len(ps):
+        inside = inside_mesh(head, ps.positions)
+        out["inside_head"] = {"points": int(inside.sum()), "fraction": float(inside.mean())}
+    out["outside_shell"] = None
+    if shell is not None and len(ps):
+        outside = ~inside_mesh(shell, ps.positions)
+        out["outside_shell"] = {"points": int(outside.sum()), "fraction": float(outside.mean())}
+    if details is not None:
+        details.update(region=region, surface=surface)
+    return out
