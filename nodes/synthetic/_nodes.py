@@ -10,7 +10,7 @@ from hairgraph import Context, Files, NodeError, Range, node
 
 from ..types import Capture, HeadModel, Mesh, Polyline3D, Strands
 
-__all__ = ["head", "groom", "HeadOutputs", "GroomOutputs", "SyntheticCaptureOutputs"]
+__all__ = ["head", "groom", "capture", "HeadOutputs", "GroomOutputs", "SyntheticCaptureOutputs"]
 
 
 class HeadOutputs(NamedTuple):
@@ -145,3 +145,88 @@ def groom(head: HeadModel, *, parting: Literal["head", "centre", "side"] = "head
                          seed=seed, points=points, color=color,
                          progress=lambda done, total, msg: ctx.progress(done, total, msg))
     return GroomOutputs(strands, Polyline3D(curve, closed=False))
+
+
+@node("synthetic.capture", version=1)
+def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None, *,
+            width: Annotated[int, Range(16, 16384)] = 2592,
+            height: Annotated[int, Range(16, 16384)] = 1944,
+            shell: Literal["mesh", "traces"] = "mesh",
+            camera_noise_deg: Annotated[float, Range(0.0, 10.0)] = 0.0,
+            camera_noise_mm: Annotated[float, Range(0.0, 100.0)] = 0.0,
+            landmark_noise_px: Annotated[float, Range(0.0, 50.0)] = 0.0,
+            sensor_noise: Annotated[float, Range(0.0, 0.2)] = 0.01,
+            hair_width: Annotated[float, Range(0.005, 2.0)] = 0.2,
+            shadow_density: Annotated[float, Range(0.0, 10.0)] = 0.3,
+            seed: int = 0,
+            backend: Literal["auto", "numpy", "opencl"] = "auto",
+            ctx: Context) -> SyntheticCaptureOutputs:
+    """Photograph a groom as the paper does and write its capture folder, with exact truth.
+
+    Parameters
+    ----------
+    head : HeadModel
+        The head (``synthetic.head``).
+    strands : Strands
+        The groom (``synthetic.groom``), drawn in the photographs and exported as truth.
+    parting : Polyline3D, optional
+        The 3D parting (``synthetic.groom``'s ``parting``); the head's when not connected.
+        Projected into the top view, it is the capture's parting stroke.
+    width, height : int
+        Photograph size in pixels (the paper's 2592 x 1944 by default).
+    shell : {"mesh", "traces"}
+        Whether the capture carries the hair shell as a mesh, or only traces sampled on it
+        (horizontal sections about 1 cm apart over the hair, like the paper's threads).
+    camera_noise_deg, camera_noise_mm : float
+        Calibration error: the cameras written are the rendering cameras rotated and moved
+        by random amounts of about this size.
+    landmark_noise_px : float
+        Standard deviation (px) of the noise on 2D landmarks and on the parting stroke.
+    sensor_noise : float
+        Photon-like noise on the linear image before 8-bit sRGB quantisation.
+    hair_width : float
+        Rendered hair width (mm); each of a few tens of thousands of strands stands for
+        several real hairs, so it is wider than a single hair.
+    shadow_density : float
+        Optical density of hair per mm for self-shadowing (``render.strands``).
+    seed : int
+        Seed of all noise.
+    backend : {"auto", "numpy", "opencl"}
+        Renderer backend.
+
+    Returns
+    -------
+    SyntheticCaptureOutputs
+        ``capture`` (five views front, left, right, back, top: sRGB images, cameras, hair
+        masks from the render's coverage, visible 2D landmarks; the head, the shell or
+        traces, scalp boundary, parting stroke, 3D landmarks) and ``files``: the capture
+        folder per contracts.md (``capture.json``, images, masks, meshes) plus the ground
+        truth as USD under ``truth/`` (``truth/groom.usda`` with its ``layers/``).
+
+    Notes
+    -----
+    Paper §2: five photographs 90 degrees apart plus one from above, far away with a long
+    lens; §3: the shell, the follicle region, the landmarks and the parting stroke.
+
+    Examples
+    --------
+    >>> h = head()  # doctest: +SKIP
+    >>> g = groom(h.head, count=2000)  # doctest: +SKIP
+    >>> out = capture(h.head, g.strands, g.parting, width=648, height=486)  # doctest: +SKIP
+    >>> [v.name for v in out.capture.views]  # doctest: +SKIP
+    ['front', 'left', 'right', 'back', 'top']
+    """
+    from ..capture import capture_files
+    from ._capture import build_capture
+
+    if len(strands) == 0:
+        raise NodeError("the groom has no strands", input="strands")
+    curve = np.asarray(head.parting if parting is None else parting.points, np.float64)
+    cap, truth = build_capture(head, strands, curve, width=width, height=height, shell_kind=shell,
+                               camera_noise_deg=camera_noise_deg, camera_noise_mm=camera_noise_mm,
+                               landmark_noise_px=landmark_noise_px, sensor_noise=sensor_noise,
+                               hair_width=hair_width, render_params={"shadow_density": shadow_density},
+                               seed=seed, backend=backend,
+                               progress=lambda done, total, msg: ctx.progress(done, total, msg))
+    files = capture_files(cap).merged([Files.from_mapping(truth)])
+    return SyntheticCaptureOutputs(cap, files)
