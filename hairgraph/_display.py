@@ -162,7 +162,7 @@ def make_observer(*, quiet: bool = False, force_plain: bool = False) -> tuple[Ob
     import contextlib
 
     if quiet:
-        return Observer(), contextlib.nullcontext()
+        return _Tracker(), contextlib.nullcontext()
     if not force_plain and sys.stderr.isatty():
         from rich.console import Console
 

@@ -367,7 +367,7 @@ class Graph:
         for component in nx.strongly_connected_components(g):
             if len(component) > 1 or any(g.has_edge(n, n) for n in component):
                 members = sorted(component)
-                cycle = nx.find_cycle(g.subgraph(members))
+                cycle = nx.find_cycle(g.subgraph(members), source=members[0])
                 path = " -> ".join([u for u, _ in cycle] + [cycle[0][0]])
                 problems.append(Problem(pointer("nodes", members[0]), f"cycle: {path}"))
         return problems

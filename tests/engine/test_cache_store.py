@@ -1,0 +1,197 @@
+"""The content-addressed cache: file hashing, verification, maintenance."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import hairgraph
+from hairgraph import Cache, execute, load_graph
+from hairgraph._cache import atomic_write, parse_size
+from hairgraph._filehash import FileHasher
+
+
+def read_graph(kind="read", param_type="file"):
+    return load_graph({"format": "hairgraph/1", "inputs": {"p": {"type": param_type}},
+                       "nodes": {"r": {"type": f"test.{kind}", "params": {"path": "$inputs.p"}}},
+                       "outputs": {"text": "r.out"}})
+
+
+def age(path, seconds=10):
+    """Move a file's mtime into the past (beyond the racy window of the stat memo)."""
+    st = os.stat(path)
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns - int(seconds * 1e9)))
+
+
+def test_changed_file_content_invalidates_a_touched_unchanged_file_does_not(tmp_path, cache_dir, calls):
+    f = tmp_path / "data.txt"
+    f.write_text("one")
+    age(f)
+    assert execute(read_graph(), {"p": str(f)}, cache=cache_dir).outputs["text"] == "one"
+    assert calls() == ["r"]
+    os.utime(f)  # touched, content unchanged
+    execute(read_graph(), {"p": str(f)}, cache=cache_dir)
+    assert calls() == []
+    f.write_text("two")  # same path, same size, new content
+    age(f, 5)
+    assert execute(read_graph(), {"p": str(f)}, cache=cache_dir).outputs["text"] == "two"
+    assert calls() == ["r"]
+
+
+def test_same_content_elsewhere_shares_the_key_only_with_the_same_file_name(tmp_path, cache_dir, calls):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    for d in ("a", "b"):
+        (tmp_path / d / "data.txt").write_text("same")
+    (tmp_path / "a" / "other.txt").write_text("same")
+    execute(read_graph(), {"p": str(tmp_path / "a" / "data.txt")}, cache=cache_dir)
+    execute(read_graph(), {"p": str(tmp_path / "b" / "data.txt")}, cache=cache_dir)
+    assert calls() == ["r"]
+    execute(read_graph(), {"p": str(tmp_path / "a" / "other.txt")}, cache=cache_dir)
+    assert calls() == ["r"]  # the name can matter to a reader (extension): part of the key
+
+
+def test_folder_parameters_hash_every_file_below(tmp_path, cache_dir, calls):
+    d = tmp_path / "cap"
+    (d / "sub").mkdir(parents=True)
+    (d / "a.txt").write_text("A")
+    (d / "sub" / "b.txt").write_text("B")
+    g = read_graph("listdir", "folder")
+    execute(g, {"p": str(d)}, cache=cache_dir)
+    execute(g, {"p": str(d)}, cache=cache_dir)
+    assert calls() == ["r"]
+    (d / "sub" / "b.txt").write_text("C")  # a file the node does not list still counts
+    execute(g, {"p": str(d)}, cache=cache_dir)
+    assert calls() == ["r"]
+    (d / "sub" / "b.txt").rename(d / "sub" / "c.txt")  # a rename changes the folder
+    execute(g, {"p": str(d)}, cache=cache_dir)
+    assert calls() == ["r"]
+
+
+def test_stat_memo_skips_reading_unchanged_files(tmp_path):
+    f = tmp_path / "big.bin"
+    f.write_bytes(os.urandom(1 << 16))
+    age(f)
+    h = FileHasher(tmp_path / "memo")
+    first = h.file_hash(f)
+    assert h.bytes_read == 1 << 16
+    assert h.file_hash(f) == first and h.bytes_read == 1 << 16
+    fresh = FileHasher(tmp_path / "memo")  # another process: the memo on disk
+    assert fresh.file_hash(f) == first and fresh.bytes_read == 0
+    os.utime(f)
+    assert fresh.file_hash(f) == first and fresh.bytes_read == 1 << 16
+
+
+def test_recently_modified_files_are_not_memoised(tmp_path):
+    f = tmp_path / "new.txt"
+    f.write_text("x")
+    h = FileHasher()
+    h.file_hash(f)
+    h.file_hash(f)
+    assert h.bytes_read == 2
+
+
+def corrupt_all_objects(cache: Cache, mode: str) -> int:
+    n = 0
+    for p in cache.objects.glob("*/*"):
+        data = p.read_bytes()
+        if mode == "flip":
+            p.write_bytes(data[:-1] + bytes([data[-1] ^ 0xFF]))
+        elif mode == "truncate":
+            p.write_bytes(data[: len(data) // 2])
+        else:
+            p.unlink()
+        n += 1
+    return n
+
+
+@pytest.mark.parametrize("mode", ["flip", "truncate", "delete"])
+def test_corrupted_objects_are_detected_and_recomputed(cache_dir, calls, mode):
+    g = load_graph({"format": "hairgraph/1", "nodes": {
+        "a": {"type": "test.array", "params": {"n": 100, "seed": 3}},
+        "t": {"type": "test.total", "inputs": {"x": "a.out"}},
+        "b": {"type": "test.scale", "inputs": {"x": "t.out"}}}, "outputs": {"b": "b.out", "a": "a.out"}})
+    expected = execute(g, cache=cache_dir).outputs
+    calls()
+    assert corrupt_all_objects(Cache(cache_dir), mode) >= 3
+    r = execute(g, cache=cache_dir)
+    assert r.outputs["b"] == expected["b"]
+    np.testing.assert_array_equal(r.outputs["a"], expected["a"])
+    assert calls() == ["a", "b", "t"]  # b needs t, whose object is broken too
+    assert r.report["nodes"]["a"].get("recomputed") and r.report["nodes"]["b"].get("recomputed")
+    for p in Cache(cache_dir).objects.glob("*/*"):  # the store is whole again
+        assert hairgraph._cache.object_hash(p.read_bytes()) == p.name
+
+
+def test_corrupted_input_object_is_recomputed_for_a_consumer(cache_dir, calls):
+    g = load_graph({"format": "hairgraph/1", "nodes": {
+        "a": {"type": "test.array", "params": {"n": 50}},
+        "t": {"type": "test.total", "inputs": {"x": "a.out"}}}, "outputs": {"t": "t.out"}})
+    expected = execute(g, cache=cache_dir).outputs["t"]
+    calls()
+    cache = Cache(cache_dir)
+    for e in cache.entries.glob("*/*.json"):
+        entry = json.loads(e.read_text())
+        if entry["node"] == "test.array":  # break a's object
+            obj = cache._object_path(entry["outputs"]["out"]["object"])
+            obj.write_bytes(obj.read_bytes()[:-8])
+        else:  # and make t run, so that it needs a's array
+            e.unlink()
+    assert execute(g, cache=cache_dir).outputs["t"] == expected
+    assert calls() == ["a", "t"]
+    execute(g, cache=cache_dir)
+    assert calls() == []
+
+
+def test_corrupted_entry_is_a_miss(cache_dir, calls):
+    g = load_graph({"format": "hairgraph/1", "nodes": {"c": {"type": "test.const", "params": {"value": 7}}},
+                    "outputs": {"c": "c.out"}})
+    execute(g, cache=cache_dir)
+    for e in Cache(cache_dir).entries.glob("*/*.json"):
+        e.write_text("{not json")
+    calls()
+    assert execute(g, cache=cache_dir).outputs["c"] == 7.0 and calls() == ["c"]
+
+
+def test_info_clear_and_gc(cache_dir):
+    cache = Cache(cache_dir)
+    for seed in range(4):
+        g = load_graph({"format": "hairgraph/1", "nodes": {"b": {"type": "test.big", "params": {"megabytes": 1},
+                                                                 "inputs": {"x": "c.out"}},
+                                                           "c": {"type": "test.const", "params": {"value": seed}}}})
+        execute(g, cache=cache)
+        entries = sorted(cache.entries.glob("*/*.json"), key=os.path.getmtime)
+        for i, e in enumerate(entries):  # distinct use times: older runs first
+            os.utime(e, (1e9 + i, 1e9 + i))
+    info = cache.info()
+    assert info["entries"] == 8 and info["bytes"] > 4 << 20
+    out = cache.gc(parse_size("2.5M"))
+    assert cache.info()["bytes"] <= parse_size("2.5M") and out["removed_entries"] >= 2
+    assert cache.info()["entries"] >= 2  # the most recently used run survives
+    cache.clear()
+    assert cache.info() == {**info, "entries": 0, "objects": 0, "bytes": 0}
+
+
+def test_parse_size():
+    assert parse_size("500") == 500
+    assert parse_size("1K") == 1024 and parse_size("2M") == 2 << 20 and parse_size("1.5GiB") == int(1.5 * (1 << 30))
+    with pytest.raises(ValueError):
+        parse_size("lots")
+
+
+def test_atomic_write_leaves_nothing_behind_on_failure(tmp_path):
+    target = tmp_path / "x.bin"
+    with pytest.raises(TypeError):
+        atomic_write(target, object())  # type: ignore[arg-type]
+    assert list(tmp_path.iterdir()) == []
+    atomic_write(target, b"ok")
+    assert target.read_bytes() == b"ok" and list(tmp_path.iterdir()) == [target]
+
+
+def test_env_variable_moves_the_default_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("HAIRGRAPH_CACHE", str(tmp_path / "elsewhere"))
+    assert hairgraph.default_cache_dir() == tmp_path / "elsewhere"
+    assert Cache().root == tmp_path / "elsewhere"
