@@ -387,6 +387,9 @@ class _Run:
         self.cancel.set()
 
     def run(self) -> None:
+        run_graph = getattr(self.executor, "run_graph", None)
+        if run_graph is not None:  # a distributed executor schedules the DAG itself (_dask.py)
+            return run_graph(self)
         waiting = {nid: len(self.upstream[nid]) for nid in self.order}
         ready = collections.deque(nid for nid in self.order if waiting[nid] == 0)
         running: dict[concurrent.futures.Future, str] = {}
