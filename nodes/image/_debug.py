@@ -49,8 +49,7 @@ def gray_png(values: np.ndarray, *, scale: float | None = None) -> bytes:
     of non-zero values, so a few strong edges do not make the rest black)."""
     v = np.asarray(values, np.float32)
     if scale is None:
-        nz = v[v > 0]
-        scale = float(np.percentile(nz, 99.5)) if nz.size else 1.0
+        scale = display_scale(v, 99.5)
     return encode_png(v / max(scale, 1e-12))
 
 
@@ -60,20 +59,25 @@ def binary_png(binary: np.ndarray) -> bytes:
 
 def hue_rgb(hue: np.ndarray, value: np.ndarray | float = 1.0, saturation: float = 1.0) -> np.ndarray:
     """HSV to RGB for hue in [0, 1) (N,) or (H, W); returns (..., 3) float32."""
-    h = (np.asarray(hue, np.float32) % 1.0) * 6.0
-    v = np.broadcast_to(np.asarray(value, np.float32), h.shape)
-    s = np.float32(saturation)
-    i = np.floor(h).astype(np.int32) % 6
-    f = h - np.floor(h)
-    p = v * (1 - s)
-    q = v * (1 - s * f)
-    t = v * (1 - s * (1 - f))
-    table = [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)]
-    out = np.zeros(h.shape + (3,), np.float32)
-    for k, (r, g, b) in enumerate(table):
-        m = i == k
-        out[m, 0], out[m, 1], out[m, 2] = r[m], g[m], b[m]
-    return out
+    import cv2
+
+    h = np.asarray(hue, np.float32)
+    shape = h.shape
+    hsv = np.empty(shape + (3,), np.float32)
+    hsv[..., 0] = (h % 1.0) * 360.0
+    hsv[..., 1] = saturation
+    hsv[..., 2] = value
+    flat = hsv.reshape(-1, 1, 3)
+    return cv2.cvtColor(flat, cv2.COLOR_HSV2RGB).reshape(shape + (3,))
+
+
+def display_scale(values: np.ndarray, percentile: float) -> float:
+    """The ``percentile`` of the non-zero values (from at most about a million of them)."""
+    nz = values[values > 0]
+    if nz.size == 0:
+        return 1.0
+    step = max(nz.size // 1_000_000, 1)
+    return float(np.percentile(nz[::step], percentile))
 
 
 def photo_background(photo: np.ndarray | None, shape: tuple[int, int], *, dim: float = 0.45) -> np.ndarray:
@@ -105,8 +109,7 @@ def orientation_rgb(angles: np.ndarray, confidence: np.ndarray, *, scale: float 
     """Orientation map as colour: hue = 2 * angle, brightness = confidence / scale."""
     c = np.asarray(confidence, np.float32)
     if scale is None:
-        nz = c[c > 0]
-        scale = float(np.percentile(nz, 99)) if nz.size else 1.0
+        scale = display_scale(c, 99)
     value = np.clip(c / max(scale, 1e-12), 0, 1)
     return hue_rgb(np.asarray(angles, np.float32) / np.pi, value)
 

@@ -77,7 +77,7 @@ def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
     OrientationOutputs
         ``orientation``: OrientationMap (angles in [0, pi), 0 = +u, pi/2 = +v; confidence =
         standard deviation of the filter responses over the orientations, 0 outside the
-        mask). ``debug``: per view ``<view>/orientation.png`` (hue = twice the angle,
+        mask). ``debug``: per view ``<view>/orientation.jpg`` (hue = twice the angle,
         brightness = confidence), ``<view>/confidence.png``, ``<view>/stats.json``.
 
     Notes
@@ -115,7 +115,7 @@ def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
                  "confidence_p99": float(np.percentile(nz, 99))}
         files[f"{view.name}/stats.json"] = json.dumps(stats, indent=1).encode()
         if debug:
-            files[f"{view.name}/orientation.png"] = _debug.encode_png(_debug.orientation_rgb(a, c))
+            files[f"{view.name}/orientation.jpg"] = _debug.encode_jpeg(_debug.orientation_rgb(a, c))
             files[f"{view.name}/confidence.png"] = _debug.gray_png(c)
     ctx.progress(nv, nv, "gabor: done")
     om = OrientationMap(tuple(v.name for v in capture.views), tuple(angles), tuple(confs))

@@ -87,11 +87,12 @@ def test_mask_crop_and_debug(synth):
     # cropping to the mask gives the same values as filtering the whole picture
     a_full, c_full = gabor_orientation_map(gray, orientations=16)
     assert np.allclose(c[mask], c_full[mask], rtol=1e-3, atol=1e-5)
-    assert set(out.debug.names) == {"side/orientation.png", "side/confidence.png", "side/stats.json"}
+    assert set(out.debug.names) == {"side/orientation.jpg", "side/confidence.png", "side/stats.json"}
     blobs = dict(out.debug.items())
     assert json.loads(blobs["side/stats.json"])["mask_pixels"] == int(mask.sum())
-    png = cv2.imdecode(np.frombuffer(blobs["side/orientation.png"], np.uint8), cv2.IMREAD_COLOR)
-    assert png.shape == (90, 110, 3) and png[~mask].max() == 0
+    jpg = cv2.imdecode(np.frombuffer(blobs["side/orientation.jpg"], np.uint8), cv2.IMREAD_COLOR)
+    far = ~cv2.dilate(mask.astype(np.uint8), np.ones((17, 17), np.uint8)).astype(bool)
+    assert jpg.shape == (90, 110, 3) and jpg[far].mean() < 2 and jpg[mask].mean() > 40
 
 
 def test_samples_run_away_from_the_parting(synth):
