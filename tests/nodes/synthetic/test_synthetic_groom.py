@@ -4,18 +4,18 @@ import numpy as np
 import pytest
 
 from hairgraph import content_hash
-from hairgraph.nodes.synthetic import groom, head
+from hairgraph.nodes.synthetic import groom
 from hairgraph.nodes.voxels import inside_mesh
 
 
-@pytest.fixture(scope="module")
-def model():
-    return head(triangles=12000).head
+@pytest.fixture
+def model(synthetic_head):
+    return synthetic_head
 
 
-@pytest.fixture(scope="module")
-def hair(model):
-    return groom(model, count=1500, points=60, length=220.0, waviness=3.0, seed=3)
+@pytest.fixture
+def hair(small_groom):
+    return small_groom
 
 
 def test_no_point_inside_the_head(model, hair):

@@ -3,13 +3,12 @@
 import numpy as np
 import pytest
 
-from hairgraph.nodes.synthetic import head
 from hairgraph.nodes.synthetic._field import GridField
 
 
-@pytest.fixture(scope="module")
-def model():
-    return head(triangles=12000).head
+@pytest.fixture
+def model(synthetic_head):
+    return synthetic_head
 
 
 def test_mesh_is_closed_and_outward(model):
@@ -76,6 +75,10 @@ def test_scalp_boundary_and_parting(model):
     assert np.abs(grid.sample(p, gradient=False)).max() < 0.5
 
 
-def test_side_parting_is_off_centre():
-    side = head(parting="side", triangles=6000, resolution=3.0).parting.points
+def test_side_parting_is_off_centre(model):
+    from hairgraph.nodes.synthetic._head import parting_on_head
+
+    side = parting_on_head(model, "side")
     assert side[:, 0].min() > 10.0
+    grid = GridField(model.sdf, model.sdf_origin, model.sdf_edge)
+    assert np.abs(grid.sample(side, gradient=False)).max() < 0.5
