@@ -22,6 +22,8 @@ import os
 import pathlib
 import re
 import shutil
+import sys
+import time
 import uuid
 from typing import Any
 
@@ -32,12 +34,19 @@ import xxhash
 from ._errors import HairgraphError
 from ._porttypes import FORMAT_VERSION
 
-__all__ = ["Cache", "default_cache_dir", "atomic_write", "parse_size", "CACHE_FORMAT", "CACHE_ENV"]
+__all__ = ["Cache", "KeyLock", "default_cache_dir", "atomic_write", "parse_size", "CACHE_FORMAT", "CACHE_ENV"]
 
 CACHE_ENV = "HAIRGRAPH_CACHE"
 # Bumped when the layout, the key recipe or the entry format changes; part of every key.
 CACHE_LAYOUT = 1
 CACHE_FORMAT = f"hairgraph.cache/{CACHE_LAYOUT}.{FORMAT_VERSION}"
+
+try:
+    import fcntl
+
+    _HAVE_FLOCK = sys.platform != "win32"
+except ImportError:  # Windows
+    _HAVE_FLOCK = False
 
 _TMP_RE = re.compile(r"^(\d+)-[0-9a-f]+")
 
@@ -69,22 +78,22 @@ def temp_name() -> str:
 
 def atomic_write(path: os.PathLike | str, data: bytes | memoryview, *, tmp_dir: os.PathLike | str | None = None) -> None:
     """Write ``data`` to ``path`` through a temporary file and :func:`os.replace`."""
-    path = pathlib.Path(path)
-    tmp_parent = pathlib.Path(tmp_dir) if tmp_dir is not None else path.parent
-    tmp = tmp_parent / (f".tmp-{temp_name()}" if tmp_dir is None else temp_name())
+    path = os.fspath(path)
+    parent = os.path.dirname(path)
+    tmp_parent = os.fspath(tmp_dir) if tmp_dir is not None else parent
+    tmp = os.path.join(tmp_parent, f".tmp-{temp_name()}" if tmp_dir is None else temp_name())
     try:
         try:
             f = open(tmp, "wb")
         except FileNotFoundError:
-            tmp_parent.mkdir(parents=True, exist_ok=True)
-            path.parent.mkdir(parents=True, exist_ok=True)
+            os.makedirs(tmp_parent, exist_ok=True)
             f = open(tmp, "wb")
         with f:
             f.write(data)
         try:
             os.replace(tmp, path)
         except FileNotFoundError:
-            path.parent.mkdir(parents=True, exist_ok=True)
+            os.makedirs(parent, exist_ok=True)
             os.replace(tmp, path)
     except BaseException:
         try:
@@ -141,6 +150,58 @@ def format_size(n: float) -> str:
     return f"{n} B"
 
 
+class KeyLock:
+    """An exclusive inter-process lock on a file (``flock`` on POSIX, :mod:`filelock`
+    elsewhere). Separate instances exclude each other, also between threads."""
+
+    def __init__(self, path: os.PathLike | str) -> None:
+        self.path = os.fspath(path)
+        self._fd: int | None = None
+        self._fallback = None if _HAVE_FLOCK else filelock.FileLock(self.path, thread_local=False)
+
+    def acquire(self, timeout: float = -1) -> None:
+        """Wait for the lock; :class:`TimeoutError` after ``timeout`` seconds (< 0: forever)."""
+        if self._fallback is not None:
+            try:
+                self._fallback.acquire(timeout=timeout)
+            except filelock.Timeout:
+                raise TimeoutError(self.path) from None
+            return
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        except FileNotFoundError:
+            os.makedirs(os.path.dirname(self.path), exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        deadline = None if timeout < 0 else time.monotonic() + timeout
+        delay = 0.001
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                self._fd = fd
+                return
+            except BlockingIOError:
+                if deadline is not None and time.monotonic() >= deadline:
+                    os.close(fd)
+                    raise TimeoutError(self.path) from None
+                time.sleep(delay)
+                delay = min(delay * 2, 0.05)
+
+    def release(self) -> None:
+        if self._fallback is not None:
+            self._fallback.release()
+        elif self._fd is not None:
+            fd, self._fd = self._fd, None
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+
+    def __enter__(self) -> "KeyLock":
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.release()
+
+
 class Cache:
     """A cache folder shared by any number of runs and processes."""
 
@@ -157,23 +218,24 @@ class Cache:
         except OSError as exc:
             raise HairgraphError(f"cannot use cache folder {self.root}: {exc.strerror}") from None
         remove_stale_temps(self.tmp)
+        self._objects, self._entries, self._locks = str(self.objects), str(self.entries), str(self.locks)
 
     def __repr__(self) -> str:
         return f"Cache({str(self.root)!r})"
 
     # ------------------------------------------------------------------ paths
-    def _object_path(self, oid: str) -> pathlib.Path:
-        return self.objects / oid[:2] / oid
+    def _object_path(self, oid: str) -> str:
+        return os.path.join(self._objects, oid[:2], oid)
 
-    def _entry_path(self, key: str) -> pathlib.Path:
-        return self.entries / key[:2] / f"{key}.json"
+    def _entry_path(self, key: str) -> str:
+        return os.path.join(self._entries, key[:2], f"{key}.json")
 
     # ------------------------------------------------------------------ objects
     def put_object(self, data: bytes | memoryview) -> str:
         """Store bytes; returns their hash (the object's name). Idempotent."""
         oid = object_hash(data)
         path = self._object_path(oid)
-        if not path.exists():
+        if not os.path.exists(path):
             atomic_write(path, data, tmp_dir=self.tmp)
         return oid
 
@@ -181,7 +243,8 @@ class Cache:
         """The object's bytes, verified; None if missing or corrupted (then deleted)."""
         path = self._object_path(oid)
         try:
-            data = path.read_bytes()
+            with open(path, "rb") as f:
+                data = f.read()
         except OSError:
             return None
         if object_hash(data) != oid:
@@ -193,14 +256,15 @@ class Cache:
         return data
 
     def has_object(self, oid: str) -> bool:
-        return self._object_path(oid).is_file()
+        return os.path.isfile(self._object_path(oid))
 
     # ------------------------------------------------------------------ entries
     def get_entry(self, key: str) -> dict[str, Any] | None:
         """The entry of a key (marking it used now), or None."""
         path = self._entry_path(key)
         try:
-            entry = json.loads(path.read_bytes())
+            with open(path, "rb") as f:
+                entry = json.loads(f.read())
         except (OSError, ValueError):
             return None
         if not isinstance(entry, dict) or entry.get("format") != CACHE_FORMAT or entry.get("key") != key:
@@ -215,11 +279,9 @@ class Cache:
         entry = {"format": CACHE_FORMAT, "key": key, **entry}
         atomic_write(self._entry_path(key), json.dumps(entry, separators=(",", ":")).encode(), tmp_dir=self.tmp)
 
-    def lock(self, key: str) -> filelock.BaseFileLock:
+    def lock(self, key: str) -> KeyLock:
         """The inter-process lock of a key (acquire before computing it)."""
-        path = self.locks / key[:2] / f"{key}.lock"
-        path.parent.mkdir(exist_ok=True)
-        return filelock.FileLock(path, thread_local=False)
+        return KeyLock(os.path.join(self._locks, key[:2], f"{key}.lock"))
 
     # ------------------------------------------------------------------ maintenance
     def _scan(self) -> tuple[list[tuple[float, pathlib.Path, list[str]]], dict[str, int]]:

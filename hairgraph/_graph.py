@@ -17,6 +17,7 @@ import functools
 import json
 import os
 import pathlib
+import re
 import types as pytypes
 import typing
 from importlib import resources
@@ -73,6 +74,47 @@ def param_validator(spec: NodeSpec) -> jsonschema.Draft202012Validator:
     if v is None:
         v = _param_validators[key] = jsonschema.Draft202012Validator(spec.params_schema())
     return v
+
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+_FIELD = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_TYPE = re.compile(r"^[a-z][a-z0-9_]*(\.[a-z][a-z0-9_]*)+$")
+_PORT_REF = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*(\.[A-Za-z_][A-Za-z0-9_]*)?$")
+_INPUT_REF = re.compile(r"^(\$inputs\.[A-Za-z_][A-Za-z0-9_-]*|[A-Za-z_][A-Za-z0-9_-]*(\.[A-Za-z_][A-Za-z0-9_]*)?)$")
+
+
+def _names_ok(d: Any, pattern: re.Pattern[str]) -> bool:
+    return isinstance(d, dict) and all(isinstance(k, str) and pattern.search(k) for k in d)
+
+
+def schema_surely_valid(doc: Any) -> bool:
+    """A fast check of the common case: True only if ``doc`` conforms to the graph schema
+    (jsonschema is slow on big graphs and only needed to explain problems). Kept equal to
+    the schema by a property test."""
+    if not isinstance(doc, dict) or not set(doc) <= {"$schema", "format", "description", "inputs", "nodes", "outputs"}:
+        return False
+    if doc.get("format") != FORMAT or not _names_ok(doc.get("nodes"), _NAME):
+        return False
+    for key in ("$schema", "description"):
+        if key in doc and not isinstance(doc[key], str):
+            return False
+    inputs = doc.get("inputs", {})
+    if not _names_ok(inputs, _NAME):
+        return False
+    for d in inputs.values():
+        if not (isinstance(d, dict) and set(d) <= {"type", "default", "description"} and isinstance(d.get("type"), str)
+                and isinstance(d.get("description", ""), str)):
+            return False
+    for d in doc["nodes"].values():
+        if not (isinstance(d, dict) and set(d) <= {"type", "description", "params", "inputs"}
+                and isinstance(d.get("type"), str) and _TYPE.search(d["type"])
+                and isinstance(d.get("description", ""), str)
+                and _names_ok(d.get("params", {}), _FIELD) and _names_ok(d.get("inputs", {}), _FIELD)):
+            return False
+        if not all(isinstance(r, str) and _INPUT_REF.search(r) for r in d.get("inputs", {}).values()):
+            return False
+    outputs = doc.get("outputs", {})
+    return _names_ok(outputs, _NAME) and all(isinstance(r, str) and _PORT_REF.search(r) for r in outputs.values())
 
 
 def _suggest(name: str, choices: Iterable[str]) -> str:
@@ -209,6 +251,7 @@ class Graph:
         self.nodes: dict[str, NodeInstance] = {}
         self.outputs: dict[str, PortRef] = {}
         self.overridden: set[tuple[str, str]] = set()
+        self._valid_for: tuple[int, int] | None = None
         self._parse()
 
     # ------------------------------------------------------------------ parsing (tolerant)
@@ -306,9 +349,14 @@ class Graph:
 
     def validate(self) -> "Graph":
         """Raise :class:`GraphError` listing every problem; return ``self`` if none."""
+        # a graph found valid stays valid until node types or port types are registered
+        state = (len(registered_nodes()), len(registered_types()))
+        if self._valid_for == state:
+            return self
         problems = self.problems()
         if problems:
             raise GraphError(problems, self.source)
+        self._valid_for = state
         return self
 
     def problems(self) -> list[Problem]:
@@ -324,8 +372,9 @@ class Graph:
         problems: list[Problem] = []
         if not isinstance(self.doc, dict):
             return [Problem("", f"a graph file is a JSON object, not {_kind_of(self.doc)}")]
-        for err in sorted(_graph_validator().iter_errors(self.doc), key=lambda e: list(map(str, e.absolute_path))):
-            problems.append(Problem(pointer(*err.absolute_path), _schema_message(err)))
+        if not schema_surely_valid(self.doc):
+            for err in sorted(_graph_validator().iter_errors(self.doc), key=lambda e: list(map(str, e.absolute_path))):
+                problems.append(Problem(pointer(*err.absolute_path), _schema_message(err)))
         nodes_spec = registered_nodes()
         types = registered_types()
 

@@ -284,12 +284,18 @@ def _decode(node: Any, arrays: Any) -> Any:
     raise HairgraphError(f"malformed cache document: {sorted(node)}")
 
 
+_JSON_MAGIC = b"HGJSON\n"
+
+
 def dump(value: Any) -> bytes:
     """Serialise a port-type value to bytes (an uncompressed ``.npz`` holding the arrays and
-    the JSON structure as ``__structure__``); no pickle anywhere."""
+    the JSON structure as ``__structure__``; a value without arrays is the JSON structure
+    alone, after a short magic line); no pickle anywhere."""
     arrays: dict[str, np.ndarray] = {}
     structure = _encode(value, arrays)
     doc = json.dumps({"format": FORMAT_VERSION, "value": structure}, separators=(",", ":"))
+    if not arrays:
+        return _JSON_MAGIC + doc.encode()
     arrays["__structure__"] = np.frombuffer(doc.encode(), dtype=np.uint8)
     buf = io.BytesIO()
     np.savez(buf, **arrays)
@@ -298,6 +304,11 @@ def dump(value: Any) -> bytes:
 
 def load(data: bytes) -> Any:
     """Inverse of :func:`dump`. Arrays come back read-only views of one buffer."""
+    if data[: len(_JSON_MAGIC)] == _JSON_MAGIC:
+        doc = json.loads(bytes(data[len(_JSON_MAGIC):]).decode())
+        if doc.get("format") != FORMAT_VERSION:
+            raise HairgraphError(f"cache format {doc.get('format')} is not {FORMAT_VERSION}")
+        return _decode(doc["value"], {})
     with np.load(io.BytesIO(data), allow_pickle=False) as npz:
         arrays = {k: npz[k] for k in npz.files}
     doc = json.loads(arrays.pop("__structure__").tobytes().decode())

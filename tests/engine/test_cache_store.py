@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 
 import numpy as np
 import pytest
@@ -136,7 +137,7 @@ def test_corrupted_input_object_is_recomputed_for_a_consumer(cache_dir, calls):
     for e in cache.entries.glob("*/*.json"):
         entry = json.loads(e.read_text())
         if entry["node"] == "test.array":  # break a's object
-            obj = cache._object_path(entry["outputs"]["out"]["object"])
+            obj = pathlib.Path(cache._object_path(entry["outputs"]["out"]["object"]))
             obj.write_bytes(obj.read_bytes()[:-8])
         else:  # and make t run, so that it needs a's array
             e.unlink()

@@ -12,8 +12,10 @@ from hypothesis import strategies as st
 
 import hairgraph
 from hairgraph import GraphError, HairgraphError, load_graph
+from hairgraph._graph import schema_surely_valid
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+SCHEMA_VALIDATOR = jsonschema.Draft202012Validator(hairgraph.graph_schema())
 
 
 def doc(**parts):
@@ -27,10 +29,12 @@ def problems_of(d) -> dict[str, str]:
 
 
 def test_valid_graph_loads_with_inputs_nodes_outputs():
-    g = load_graph(doc(inputs={"k": {"type": "number", "default": 2, "description": "a number"}},
-                       nodes={"c": {"type": "test.const", "params": {"value": "$inputs.k"}},
-                              "s": {"type": "test.scale", "inputs": {"x": "c.out"}}},
-                       outputs={"y": "s.out", "z": "c"}))
+    d = doc(inputs={"k": {"type": "number", "default": 2, "description": "a number"}},
+            nodes={"c": {"type": "test.const", "params": {"value": "$inputs.k"}},
+                   "s": {"type": "test.scale", "inputs": {"x": "c.out"}}},
+            outputs={"y": "s.out", "z": "c"})
+    assert schema_surely_valid(d) and SCHEMA_VALIDATOR.is_valid(d)
+    g = load_graph(d)
     assert set(g.nodes) == {"c", "s"}
     assert g.inputs["k"].default == 2 and g.inputs["k"].description == "a number"
     assert str(g.outputs["y"]) == "s.out"
@@ -146,6 +150,8 @@ graph_docs = st.fixed_dictionaries(
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(graph_docs)
 def test_loader_raises_only_graph_errors_on_structured_documents(d):
+    if schema_surely_valid(d):  # the fast path never hides a schema problem
+        assert SCHEMA_VALIDATOR.is_valid(d)
     try:
         g = load_graph(d)
     except GraphError as err:
