@@ -19,12 +19,12 @@ import numpy as np
 from hairgraph import Context, NodeError, Range, node
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, FlowField, Follicles, Strands
 
-__all__ = ["grow", "grow_layers", "alpha_candidates"]
+__all__ = ["grow", "grow_layers", "alpha_candidates", "turn_table"]
 
 IN_REGION = np.uint8(1)
 HEAD = np.uint8(2)
 _PARAMS_DTYPE = np.dtype([
-    ("ox", "<f4"), ("oy", "<f4"), ("oz", "<f4"), ("edge", "<f4"),
+    ("ie", "<f4"), ("c0x", "<f4"), ("c0y", "<f4"), ("c0z", "<f4"),
     ("cx", "<f4"), ("cy", "<f4"), ("cz", "<f4"), ("step", "<f4"),
     ("nx", "<i4"), ("ny", "<i4"), ("nz", "<i4"), ("max_steps", "<i4"),
     ("n_alpha", "<i4"), ("follow", "<i4"), ("n_strands", "<i4"), ("pad", "<i4"),
@@ -32,11 +32,20 @@ _PARAMS_DTYPE = np.dtype([
 
 
 def alpha_candidates(alpha_min: float, alpha_max: float, steps: int) -> np.ndarray:
-    """The alphas of eq 9 tried at each step, largest first (float32); the first one that
-    keeps the next point inside the region wins."""
+    """The alphas of eq 9 tried at each step, largest first (float32); the first one whose
+    next point stays inside the region wins. They are evenly spaced in the angle atan(alpha)
+    between u and the tangent plane, from atan(alpha_max) down to atan(alpha_min), so the
+    turn is resolved equally finely at every slope."""
     if steps == 1:
         return np.array([alpha_max], np.float32)
-    return np.linspace(alpha_max, alpha_min, steps).astype(np.float32)
+    return np.tan(np.linspace(np.arctan(alpha_max), np.arctan(alpha_min), steps)).astype(np.float32)
+
+
+def turn_table(alphas: np.ndarray, step: float) -> np.ndarray:
+    """Per candidate (d cos theta, d sin theta) float32, theta = atan(alpha): the step
+    d u = d (cos theta t + sin theta N) for a unit tangent t and the unit normal N."""
+    theta = np.arctan(np.asarray(alphas, np.float64))
+    return np.stack([step * np.cos(theta), step * np.sin(theta)], axis=1).astype(np.float32)
 
 
 class _Volume:
@@ -45,8 +54,9 @@ class _Volume:
     def __init__(self, field: FlowField):
         grid = field.grid
         self.shape = grid.shape
-        self.origin = np.asarray(grid.origin, np.float32)
-        self.edge = np.float32(grid.edge)
+        self.inv_edge = np.float32(1.0 / grid.edge)
+        # voxel of p = floor(p * inv_edge + c0), c0 = 0.5 - origin / edge (float32 in both backends)
+        self.c0 = (0.5 - np.asarray(grid.origin, np.float64) / grid.edge).astype(np.float32)
         self.center = np.asarray(grid.center, np.float32)
         labels = grid.labels
         state = np.where((labels & VOXEL_HAIR) != 0, IN_REGION, np.uint8(0))
@@ -58,15 +68,19 @@ class _Volume:
 
     def voxel_of(self, p: np.ndarray) -> np.ndarray:
         """Flat voxel index (N,) of float32 points (N, 3), -1 outside the grid."""
-        f = np.floor((p - self.origin) / self.edge + np.float32(0.5))
+        f = p * self.inv_edge + self.c0
         dims = np.array(self.shape, np.float32)
         ok = np.all((f >= 0) & (f < dims), axis=1)
-        i = np.where(ok[:, None], f, 0).astype(np.int64)
+        i = np.where(ok[:, None], f, 0).astype(np.int64)  # truncation: floor, as f >= 0
         flat = (i[:, 0] * self.shape[1] + i[:, 1]) * self.shape[2] + i[:, 2]
         return np.where(ok, flat, -1)
 
 
-def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, alphas: np.ndarray, step: np.float32,
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]  # the kernel's order
+
+
+def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, turn: np.ndarray, step: np.float32,
                       max_steps: int, follow: bool) -> tuple[np.ndarray, np.ndarray]:
     n = len(roots)
     points = np.zeros((n, max_steps + 1, 3), np.float32)
@@ -75,7 +89,7 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, alphas: np.ndarray, step:
     pos = roots.astype(np.float32).copy()
     phase = np.zeros(n, np.int8)
     active = np.arange(n)
-    zero = np.float32(0)
+    zero, one = np.float32(0), np.float32(1)
     for _ in range(max_steps):
         if len(active) == 0:
             break
@@ -85,58 +99,65 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, alphas: np.ndarray, step:
         vv = np.where(inside, v, 0)
         nrm = np.where(inside[:, None], vol.normals[vv], zero)
         w = np.where(inside[:, None], vol.flow[vv], zero)
-        no_normal = ~((nrm[:, 0] * nrm[:, 0] + nrm[:, 1] * nrm[:, 1]) + nrm[:, 2] * nrm[:, 2] > 0)
+        no_normal = ~(_dot(nrm, nrm) > 0)
         if no_normal.any():  # radial from the head centre
             d = p[no_normal] - vol.center
-            ln = np.sqrt((d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])
-            ok = ln > 0
+            l2 = _dot(d, d)
+            ok = l2 > 0
             radial = np.zeros_like(d)
-            radial[ok] = d[ok] / ln[ok, None]
+            radial[ok] = d[ok] * (one / np.sqrt(l2[ok]))[:, None]
             nrm[no_normal] = radial
-        q = np.zeros_like(p)
+        q = p.copy()
         moved = np.zeros(len(active), bool)
         # normal phase, eq 8: along N while inside the region (or still in the head)
-        normal = phase[active] == 0
-        if normal.any():
+        normal = np.flatnonzero(phase[active] == 0)
+        if len(normal):
             qn = p[normal] + step * nrm[normal]
             vq = vol.voxel_of(qn)
             ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & np.uint8(3)) != 0)
-            idx = np.flatnonzero(normal)
-            q[idx[ok]] = qn[ok]
-            moved[idx[ok]] = True
-            phase[active[idx[~ok]]] = 1
+            q[normal[ok]] = qn[ok]
+            moved[normal[ok]] = True
+            phase[active[normal[~ok]]] = 1
         # flow phase, eq 9: the largest alpha whose next point stays inside the region
         pending = np.flatnonzero((phase[active] == 1) & ~moved)
-        wp, np_ = w[pending], nrm[pending]
-        todo = np.ones(len(pending), bool)
-        for alpha in alphas:
-            t = np.flatnonzero(todo)
-            if len(t) == 0:
+        pp, wp, np_ = p[pending], w[pending], nrm[pending]
+        wn = _dot(wp, np_)
+        t = wp - wn[:, None] * np_
+        tt = _dot(t, t)
+        has_t = tt > 0
+        t[has_t] = t[has_t] * (one / np.sqrt(tt[has_t]))[:, None]
+        todo = np.flatnonzero(has_t)
+        for c, sn in turn:
+            if len(todo) == 0:
                 break
-            vec = wp[t] + alpha * np_[t]
-            l2 = (vec[:, 0] * vec[:, 0] + vec[:, 1] * vec[:, 1]) + vec[:, 2] * vec[:, 2]
-            good = l2 > 0
-            t, vec, l2 = t[good], vec[good], l2[good]
-            qa = p[pending[t]] + step * (vec / np.sqrt(l2)[:, None])
+            qa = pp[todo] + (c * t[todo] + sn * np_[todo])
             vq = vol.voxel_of(qa)
             ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & IN_REGION) != 0)
-            q[pending[t[ok]]] = qa[ok]
-            moved[pending[t[ok]]] = True
-            todo[t[ok]] = False
+            q[pending[todo[ok]]] = qa[ok]
+            moved[pending[todo[ok]]] = True
+            todo = todo[~ok]
         if follow:
-            t = np.flatnonzero(todo)
-            wt = wp[t]
-            l2 = (wt[:, 0] * wt[:, 0] + wt[:, 1] * wt[:, 1]) + wt[:, 2] * wt[:, 2]
-            good = l2 > 0
-            t, wt, l2 = t[good], wt[good], l2[good]
-            q[pending[t]] = p[pending[t]] + step * (wt / np.sqrt(l2)[:, None])
-            moved[pending[t]] = True
+            ww = _dot(wp, wp)
+            rest = np.flatnonzero(~moved[pending] & (ww > 0))
+            sc = step / np.sqrt(ww[rest])
+            q[pending[rest]] = pp[rest] + sc[:, None] * wp[rest]
+            moved[pending[rest]] = True
         go = active[moved]
         pos[go] = q[moved]
         points[go, counts[go]] = q[moved]
         counts[go] += 1
         active = go
     return points, counts
+
+
+def _morton(points: np.ndarray, vol: _Volume) -> np.ndarray:
+    """Morton (Z-order) keys (N,) of the voxels of points (N, 3)."""
+    idx = np.clip(np.floor(points * vol.inv_edge + vol.c0), 0, (1 << 20) - 1).astype(np.int64)
+    key = np.zeros(len(points), np.int64)
+    for b in range(20):
+        for axis in range(3):
+            key |= ((idx[:, axis] >> b) & 1) << (3 * b + axis)
+    return key
 
 
 def _mark_used_numpy(vol: _Volume, points: np.ndarray, counts: np.ndarray) -> None:
@@ -146,7 +167,7 @@ def _mark_used_numpy(vol: _Volume, points: np.ndarray, counts: np.ndarray) -> No
 
 
 class _OpenCLGrower:
-    def __init__(self, vol: _Volume, alphas: np.ndarray, step: np.float32, max_steps: int, follow: bool):
+    def __init__(self, vol: _Volume, turn: np.ndarray, step: np.float32, max_steps: int, follow: bool):
         import pyopencl as cl
 
         from hairgraph.nodes import _opencl
@@ -161,17 +182,17 @@ class _OpenCLGrower:
         mf = cl.mem_flags
         self.vol = vol
         self.state = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=vol.state)
-        self.flow = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=vol.flow)
-        self.normals = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=vol.normals)
-        self.alphas = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(alphas, np.float32))
+        self.voxels = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
+                                hostbuf=np.ascontiguousarray(np.concatenate([vol.flow, vol.normals], axis=1)))
+        self.turn = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(turn, np.float32))
         params = np.zeros((), _PARAMS_DTYPE)
-        params["ox"], params["oy"], params["oz"] = vol.origin
-        params["edge"] = vol.edge
+        params["ie"] = vol.inv_edge
+        params["c0x"], params["c0y"], params["c0z"] = vol.c0
         params["cx"], params["cy"], params["cz"] = vol.center
         params["step"] = step
         params["nx"], params["ny"], params["nz"] = vol.shape
         params["max_steps"] = max_steps
-        params["n_alpha"] = len(alphas)
+        params["n_alpha"] = len(turn)
         params["follow"] = int(follow)
         self.params = params
         self.max_steps = max_steps
@@ -187,9 +208,10 @@ class _OpenCLGrower:
         counts = np.empty(n, np.int32)
         obuf = cl.Buffer(ctx, mf.READ_WRITE, points.nbytes)
         cbuf = cl.Buffer(ctx, mf.READ_WRITE, counts.nbytes)
-        self.grow_kernel(self.queue, (n,), None, self.state, self.flow, self.normals, pbuf, self.alphas,
-                         rbuf, obuf, cbuf)
-        self.mark_kernel(self.queue, (n,), None, self.state, pbuf, obuf, cbuf)
+        local = 16
+        size = (n + local - 1) // local * local
+        self.grow_kernel(self.queue, (size,), (local,), self.state, self.voxels, pbuf, self.turn, rbuf, obuf, cbuf)
+        self.mark_kernel(self.queue, (size,), (local,), self.state, pbuf, obuf, cbuf)
         cl.enqueue_copy(self.queue, points, obuf)
         cl.enqueue_copy(self.queue, counts, cbuf)
         self.queue.finish()
@@ -203,37 +225,51 @@ class _OpenCLGrower:
 
 
 def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, step: float = 1.0,
-                length: float = 300.0, alpha_min: float = -2.0, alpha_max: float = 2.0, alpha_steps: int = 17,
+                length: float = 300.0, alpha_min: float = -8.0, alpha_max: float = 1.0, alpha_steps: int = 13,
                 on_exit: str = "stop", backend: str = "numpy", progress=None
-                ) -> tuple[list[np.ndarray], np.ndarray]:
-    """Grow one strand per root, layer by layer, and return the polylines (in root order)
-    and the final region (flat uint8 state, bit 0 = still unused hair voxel).
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grow one strand per root, layer by layer.
 
     ``layer_of`` (N,) gives each root's layer; layers grow in increasing order, each in the
     region its predecessors left (Omega_{l+1} = Omega_l minus the voxels of layer l's points).
+    Returns the points of all strands concatenated in root order (P, 3) float32, the number of
+    points per root (N,) (1 where the strand could not leave its root) and the final region
+    (flat uint8 state, bit 0 = hair voxel no layer used).
     """
     vol = _Volume(field)
-    alphas = alpha_candidates(alpha_min, alpha_max, alpha_steps)
+    turn = turn_table(alpha_candidates(alpha_min, alpha_max, alpha_steps), step)
     step32 = np.float32(step)
     max_steps = int(np.floor(length / step + 1e-9))
     follow = on_exit == "follow"
     roots = np.ascontiguousarray(roots, np.float32)
-    grower = _OpenCLGrower(vol, alphas, step32, max_steps, follow) if backend == "opencl" else None
-    lines: list[np.ndarray] = [np.zeros((0, 3), np.float32)] * len(roots)
+    grower = _OpenCLGrower(vol, turn, step32, max_steps, follow) if backend == "opencl" else None
+    counts = np.zeros(len(roots), np.int64)
+    chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (strand indices, their points concatenated)
     levels = np.unique(layer_of)
     for done, level in enumerate(levels):
         members = np.flatnonzero(layer_of == level)  # root order within the layer
         if grower is not None:
-            points, counts = grower.grow(roots[members])
+            # launch in Morton order of the roots: consecutive work-items (run one after the
+            # other on a CPU device) then walk through the same voxels, which stay in cache
+            members = members[np.argsort(_morton(roots[members], vol), kind="stable")]
+            points, c = grower.grow(roots[members])
         else:
-            points, counts = _grow_layer_numpy(vol, roots[members], alphas, step32, max_steps, follow)
-            _mark_used_numpy(vol, points, counts)
-        for m, pts, c in zip(members, points, counts):
-            lines[m] = pts[:c].copy()
+            points, c = _grow_layer_numpy(vol, roots[members], turn, step32, max_steps, follow)
+            _mark_used_numpy(vol, points, c)
+        counts[members] = c
+        chunks.append((members, points[np.arange(points.shape[1])[None, :] < c[:, None]]))
+        del points
         if progress is not None:
             progress(done + 1, len(levels), f"layer {int(level)} ({len(members)} strands)")
+    # gather every strand's points into root order
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    out = np.empty((int(offsets[-1]), 3), np.float32)
+    for members, pts in chunks:
+        c = counts[members]
+        dest = np.repeat(offsets[members], c) + (np.arange(len(pts)) - np.repeat(np.cumsum(c) - c, c))
+        out[dest] = pts
     state = grower.read_state() if grower is not None else vol.state
-    return lines, state
+    return out, counts.astype(np.int32), state
 
 
 @node("strands.grow", version=1)
@@ -241,9 +277,9 @@ def grow(field: FlowField, follicles: Follicles, *,
          step: Annotated[float, Range(0.05, None)] = 1.0,
          length: Annotated[float, Range(0.0, None, exclusive_min=True)] = 300.0,
          layers: int | Literal["auto", "follicles"] = "auto",
-         alpha_min: float = -2.0,
-         alpha_max: float = 2.0,
-         alpha_steps: Annotated[int, Range(1, 257)] = 17,
+         alpha_min: float = -8.0,
+         alpha_max: float = 1.0,
+         alpha_steps: Annotated[int, Range(1, 257)] = 13,
          on_exit: Literal["stop", "follow"] = "stop",
          backend: Literal["auto", "numpy", "opencl"] = "auto",
          ctx: Context) -> Strands:
@@ -264,11 +300,14 @@ def grow(field: FlowField, follicles: Follicles, *,
         and assigns layers by eq 7 from the follicles' distances; an integer uses that L with
         eq 7; "follicles" keeps the layer numbers the follicles carry.
     alpha_min : float
-        Smallest alpha of eq 9 tried (negative values turn the strand inward).
+        Smallest alpha of eq 9 tried (negative: the strand turns inward). The default, -8
+        (83 degrees inward), lets a strand riding the outer edge of a voxel step back in
+        where the voxel boundary steps down, instead of stopping there.
     alpha_max : float
-        Largest alpha of eq 9 tried (tried first).
+        Largest alpha of eq 9, tried first (1: 45 degrees outward).
     alpha_steps : int
-        Number of alphas tried, evenly spaced from alpha_max down to alpha_min.
+        Number of alphas tried, evenly spaced in the angle atan(alpha) from alpha_max down
+        to alpha_min.
     on_exit : {"stop", "follow"}
         When no alpha keeps the next point inside the region: stop the strand, or take the
         step along w unmodified.
@@ -284,12 +323,17 @@ def grow(field: FlowField, follicles: Follicles, *,
     Notes
     -----
     Normal phase, eq 8: s_{j+1} = s_j + d N while the next point lies in the current region
-    (or, just above the root, in the head). Then eq 9 at every step: u = (w + alpha N) /
-    |w + alpha N| with alpha the largest candidate whose next point stays in the region, and
-    eq 10, s_i = s_0 + d sum u_j. w and N are read at the voxel of the current tip; N is the
-    grid's outward normal (radial from the head centre where the grid has none). After a
-    layer, every voxel a point of its strands lies in leaves the region (Omega_{l+1}). Strands
-    of one layer do not see each other, so they grow in parallel.
+    (or, just above the root, in the head). Then eq 9 at every step, u = (w + alpha N) /
+    |w + alpha N| with alpha the largest candidate whose next point stays in the region
+    (*reading* of "the largest u that stays inside Omega"), and eq 10, s_i = s_0 + d sum u_j.
+    w and N are read at the voxel of the current tip; N is the grid's outward normal (radial
+    from the head centre where the grid has none). alpha is measured against the part of w in
+    the tangent plane (w minus its component along N, normalised): the same family of
+    directions as eq 9, with alpha = tan of the angle between u and the tangent plane. After
+    a layer, every voxel a point of its strands lies in leaves the region (Omega_{l+1}).
+    Strands of one layer do not see each other, so they grow in parallel (one OpenCL
+    work-item per strand). Both backends compute in float32 in the same operation order and
+    agree bit for bit in practice.
 
     Examples
     --------
@@ -320,18 +364,18 @@ def grow(field: FlowField, follicles: Follicles, *,
     which = _opencl.resolve_backend(backend, "strands.grow")
     order = np.argsort(follicles.ids, kind="stable")  # follicle order
     ctx.log.info("growing %d strands in %d layers (%s)", n, len(np.unique(layer_of)), which)
-    lines, _ = grow_layers(field, np.asarray(follicles.positions, np.float32)[order], layer_of[order],
-                           step=step, length=length, alpha_min=alpha_min, alpha_max=alpha_max,
-                           alpha_steps=alpha_steps, on_exit=on_exit, backend=which, progress=ctx.progress)
-    grown = [i for i, ln in enumerate(lines) if len(ln) >= 2]
-    if len(grown) < n:
-        ctx.log.info("%d of %d follicles found no room to grow", n - len(grown), n)
-    if not grown:
+    points, counts, _ = grow_layers(field, np.asarray(follicles.positions, np.float32)[order], layer_of[order],
+                                    step=step, length=length, alpha_min=alpha_min, alpha_max=alpha_max,
+                                    alpha_steps=alpha_steps, on_exit=on_exit, backend=which, progress=ctx.progress)
+    grown = counts >= 2
+    if not grown.all():
+        ctx.log.info("%d of %d follicles found no room to grow", int((~grown).sum()), n)
+    if not grown.any():
         raise NodeError("no strand could grow: is the flow field's hair region above the follicles?",
                         input="follicles")
     return Strands(
-        points=np.concatenate([lines[i] for i in grown]).astype(np.float32),
-        counts=np.array([len(lines[i]) for i in grown], np.int32),
+        points=points[np.repeat(grown, counts)],
+        counts=counts[grown].astype(np.int32),
         follicle_ids=np.asarray(follicles.ids, np.int32)[order][grown],
         layers=layer_of[order][grown].astype(np.int32),
     )

@@ -7,74 +7,83 @@
 
 #define IN_REGION 1
 #define PASSABLE 3  // region or head: the normal phase may cross head voxels near the root
+#define MAX_ALPHA 257
 
 typedef struct {
-    float ox, oy, oz, edge;
-    float cx, cy, cz, step;
+    float ie, c0x, c0y, c0z;  // voxel of p: floor(p * ie + c0), ie = 1 / edge, c0 = 0.5 - origin * ie
+    float cx, cy, cz, step;   // head centre, segment length d
     int nx, ny, nz, max_steps;
     int n_alpha, follow, n_strands, pad;
 } GrowParams;
 
-// Flat index of the voxel containing (x, y, z), or -1 outside the grid.
+// Flat index of the voxel containing (x, y, z), or -1 outside the grid. For f >= 0 the
+// truncating conversion is floor (and cheaper than calling floor).
 inline long voxel_of(float x, float y, float z, __constant GrowParams *g) {
-    float fi = floor((x - g->ox) / g->edge + 0.5f);
-    float fj = floor((y - g->oy) / g->edge + 0.5f);
-    float fk = floor((z - g->oz) / g->edge + 0.5f);
+    float fi = x * g->ie + g->c0x;
+    float fj = y * g->ie + g->c0y;
+    float fk = z * g->ie + g->c0z;
     if (!(fi >= 0.0f && fi < (float)g->nx && fj >= 0.0f && fj < (float)g->ny && fk >= 0.0f && fk < (float)g->nz))
         return -1;
     return ((long)(int)fi * g->ny + (long)(int)fj) * g->nz + (long)(int)fk;
 }
 
-__kernel void grow_layer(__global const uchar *state, __global const float *flow,
-                         __global const float *normals, __constant GrowParams *g,
-                         __constant float *alphas, __global const float *roots,
+// turn holds, per candidate k, (d cos theta_k, d sin theta_k), theta_k = atan(alpha_k), largest
+// alpha first: u_k = cos theta_k t + sin theta_k N with t the unit tangential part of w.
+// voxels holds per voxel (w, N): the flow and the outward normal, 6 floats, one fetch.
+__kernel void grow_layer(__global const uchar *state, __global const float *voxels, __constant GrowParams *g,
+                         __constant float *turn, __global const float *roots,
                          __global float *points, __global int *counts) {
     int s = get_global_id(0);
     if (s >= g->n_strands) return;
-    int stride = (g->max_steps + 1) * 3;
-    __global float *out = points + (long)s * stride;
+    __global float *out = points + (long)s * ((g->max_steps + 1) * 3);
     float px = roots[3 * s], py = roots[3 * s + 1], pz = roots[3 * s + 2];
     out[0] = px; out[1] = py; out[2] = pz;
     int count = 1;
     int phase = 0;  // 0: along N (eq 8), 1: along w + alpha N (eq 9)
-    for (int step = 0; step < g->max_steps; ++step) {
+    const float step = g->step;
+    for (int it = 0; it < g->max_steps; ++it) {
         long v = voxel_of(px, py, pz, g);
         float nx = 0.0f, ny = 0.0f, nz = 0.0f;
         float wx = 0.0f, wy = 0.0f, wz = 0.0f;
         if (v >= 0) {
-            nx = normals[3 * v]; ny = normals[3 * v + 1]; nz = normals[3 * v + 2];
-            wx = flow[3 * v]; wy = flow[3 * v + 1]; wz = flow[3 * v + 2];
+            __global const float *wn6 = voxels + 6 * v;
+            wx = wn6[0]; wy = wn6[1]; wz = wn6[2];
+            nx = wn6[3]; ny = wn6[4]; nz = wn6[5];
         }
         if (!((nx * nx + ny * ny) + nz * nz > 0.0f)) {  // no voxel normal: radial from the head centre
             float dx = px - g->cx, dy = py - g->cy, dz = pz - g->cz;
-            float l = sqrt((dx * dx + dy * dy) + dz * dz);
-            if (l > 0.0f) { nx = dx / l; ny = dy / l; nz = dz / l; }
+            float l2 = (dx * dx + dy * dy) + dz * dz;
+            if (l2 > 0.0f) {
+                float inv = 1.0f / sqrt(l2);
+                nx = dx * inv; ny = dy * inv; nz = dz * inv;
+            }
         }
-        float qx, qy, qz;
+        float qx = px, qy = py, qz = pz;
         int moved = 0;
         if (phase == 0) {
-            qx = px + g->step * nx; qy = py + g->step * ny; qz = pz + g->step * nz;
+            qx = px + step * nx; qy = py + step * ny; qz = pz + step * nz;
             long q = voxel_of(qx, qy, qz, g);
             if (q >= 0 && (state[q] & PASSABLE)) moved = 1; else phase = 1;
         }
-        if (phase == 1) {
-            for (int a = 0; a < g->n_alpha; ++a) {
-                float al = alphas[a];
-                float vx = wx + al * nx, vy = wy + al * ny, vz = wz + al * nz;
-                float l2 = (vx * vx + vy * vy) + vz * vz;
-                if (!(l2 > 0.0f)) continue;
-                float l = sqrt(l2);
-                qx = px + g->step * (vx / l); qy = py + g->step * (vy / l); qz = pz + g->step * (vz / l);
-                long q = voxel_of(qx, qy, qz, g);
-                if (q >= 0 && (state[q] & IN_REGION)) { moved = 1; break; }
-            }
-            if (!moved && g->follow) {
-                float l2 = (wx * wx + wy * wy) + wz * wz;
-                if (l2 > 0.0f) {
-                    float l = sqrt(l2);
-                    qx = px + g->step * (wx / l); qy = py + g->step * (wy / l); qz = pz + g->step * (wz / l);
-                    moved = 1;
+        if (phase == 1 && !moved) {
+            float wn = (wx * nx + wy * ny) + wz * nz;
+            float tx = wx - wn * nx, ty = wy - wn * ny, tz = wz - wn * nz;
+            float tt = (tx * tx + ty * ty) + tz * tz;
+            if (tt > 0.0f) {
+                float inv = 1.0f / sqrt(tt);
+                tx = tx * inv; ty = ty * inv; tz = tz * inv;
+                for (int k = 0; k < g->n_alpha; ++k) {
+                    float c = turn[2 * k], sn = turn[2 * k + 1];
+                    qx = px + (c * tx + sn * nx); qy = py + (c * ty + sn * ny); qz = pz + (c * tz + sn * nz);
+                    long q = voxel_of(qx, qy, qz, g);
+                    if (q >= 0 && (state[q] & IN_REGION)) { moved = 1; break; }
                 }
+            }
+            float ww = (wx * wx + wy * wy) + wz * wz;
+            if (!moved && g->follow && ww > 0.0f) {
+                float sc = step / sqrt(ww);
+                qx = px + sc * wx; qy = py + sc * wy; qz = pz + sc * wz;
+                moved = 1;
             }
         }
         if (!moved) break;
@@ -90,7 +99,7 @@ __kernel void mark_used(__global uchar *state, __constant GrowParams *g,
                         __global const float *points, __global const int *counts) {
     int s = get_global_id(0);
     if (s >= g->n_strands) return;
-    __global const float *pts = points + (long)s * (g->max_steps + 1) * 3;
+    __global const float *pts = points + (long)s * ((g->max_steps + 1) * 3);
     int n = counts[s];
     for (int i = 0; i < n; ++i) {
         long v = voxel_of(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2], g);
