@@ -14,9 +14,12 @@ import logging
 import os
 import pathlib
 import sys
+import threading
 from typing import Any, Sequence
 
 from . import __version__
+from ._batch import add_executor_options, open_executor
+from ._batch import register_command as register_batch
 from ._cache import Cache, default_cache_dir, format_size, parse_size
 from ._errors import GraphError, HairgraphError, NodeError
 from ._plugins import command_entry_points, load_plugins
@@ -93,9 +96,9 @@ def cmd_execute(args: argparse.Namespace) -> int:
     result = None
     interrupted = False
     try:
-        with live:
+        with live, open_executor(args.executor, args.scheduler, args.jobs) as executor:
             result = execute(graph, inputs, overrides, out_dir=args.out, cache=cache, jobs=args.jobs,
-                             outputs=args.output, until=args.until, observer=observer, check=False,
+                             outputs=args.output, until=args.until, observer=observer, check=False, executor=executor,
                              inputs_from_text=True)
     except KeyboardInterrupt:
         interrupted = True
@@ -106,6 +109,12 @@ def cmd_execute(args: argparse.Namespace) -> int:
             pathlib.Path(args.report).write_text(json.dumps(report, indent=2) + "\n")
     if interrupted:
         print("interrupted: finished nodes are cached; rerun to continue", file=sys.stderr)
+        if any(t.name.startswith("hairgraph") and t.is_alive() for t in threading.enumerate()):
+            # a second Ctrl-C: do not wait for nodes that ignore cancellation (the cache
+            # and output folder stay consistent: every write is atomic)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
     assert result is not None
     if not result.ok:
@@ -270,6 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--no-cache", action="store_true", help="run without a cache")
     p.add_argument("--jobs", "-j", type=_jobs_arg, default=None, metavar="N",
                    help=f"nodes run at once (default: {os.cpu_count()})")
+    add_executor_options(p)
     p.add_argument("--report", metavar="FILE.json", help="write the run report (per node: cache hit, key, seconds)")
     p.add_argument("--output", action="append", metavar="NAME", help="compute only this graph output; repeatable")
     p.add_argument("--until", action="append", metavar="NODE", help="run only this node and what it needs")
@@ -304,6 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--max-size", type=_size_arg, required=True, metavar="SIZE", help="e.g. 500M, 20G")
     p.set_defaults(func=cmd_cache)
 
+    register_batch(sub)
     for ep in command_entry_points():
         try:
             ep.load()(sub)
