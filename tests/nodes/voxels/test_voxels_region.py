@@ -140,3 +140,32 @@ def test_real_head_hair_region(real_head):
     inner = mesh_from_arrays(center + 0.8 * (head.vertices - center), head.faces)
     c = centers(grid)[hair]
     assert not inside_mesh(inner, c).any()
+
+
+def test_real_head_with_its_scalp_region(real_head):
+    from hairgraph.nodes.scalp import region
+    from hairgraph.nodes.types import Polyline3D
+
+    head = real_head
+    v, f = head.vertices, head.faces
+    lo, hi = head.bounds()
+    y0 = lo[1] + 0.78 * (hi[1] - lo[1])  # above the eyes: the loop goes round the forehead
+    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    e = e[(v[e[:, 0], 1] > y0) != (v[e[:, 1], 1] > y0)]
+    u = (y0 - v[e[:, 0], 1]) / (v[e[:, 1], 1] - v[e[:, 0], 1])
+    pts = v[e[:, 0]] + u[:, None] * (v[e[:, 1]] - v[e[:, 0]])
+    mid = pts.mean(axis=0)
+    loop = pts[np.argsort(np.arctan2(pts[:, 0] - mid[0], pts[:, 2] - mid[2]))]
+    scalp = region(head, Polyline3D(loop + [0.0, 2.0, 0.0], closed=True))  # 2 mm above the surface
+    center = head_center(head)
+    shell = mesh_from_arrays(center + 1.12 * (head.vertices - center), head.faces)
+    grid = hair_region(head, shell, scalp, edge=2.0)
+    everywhere = hair_region(head, shell, edge=2.0)
+    scalp_bit = (grid.labels & VOXEL_SCALP) != 0
+    assert 0 < scalp_bit.sum() < count(everywhere, VOXEL_SCALP)
+    mesh_edge = np.median(np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1))
+    assert centers(grid)[scalp_bit][:, 1].min() > y0 - 2 * mesh_edge - 2 * grid.edge
+    # the scalp side covers the region: about one voxel layer over its area
+    t = v[f[scalp.faces]]
+    area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
+    assert 0.5 < scalp_bit.sum() * grid.edge ** 2 / area < 2.0
