@@ -1,32 +1,36 @@
 """Strand rendering: Kajiya-Kay tube shading, shadowing, coverage anti-aliasing, compositing.
 
-The work splits in two:
+Stages (each an OpenCL kernel in ``strands.cl`` and a NumPy twin here doing the same
+float32 arithmetic in the same order; :mod:`._strands_cl` launches the kernels):
 
-1. **Preparation** (NumPy, shared by both backends): strand vertices are projected through the
-   camera (with its distortion), shaded per vertex (Kajiya-Kay diffuse and two shifted
-   specular lobes, per light, attenuated by a deep-shadow estimate and the head's shadow),
-   their width in mm projected to pixels; segments are sorted front to back (by mid-point
-   camera depth, quantised to 16 bits, ties in strand order) and binned into square screen
-   tiles. The head mesh is rasterised (:func:`rasterize_mesh`) and Lambert shaded.
-2. **Coverage and compositing**, per tile: each segment deposits, on the pixels along its
-   major axis, the overlap of each pixel's box with the strand's band (so a strand of
-   projected width w < 1 px leaves exactly w of "ink" per pixel of length and looks fainter,
-   never vanishes), depth-tested against the head, composited front to back per pixel
-   (C += T a c, T *= 1 - a) until the pixel is opaque. That is an OpenCL kernel
-   (``strands.cl``, one work-group per tile) and its NumPy twin :func:`_composite_numpy`,
-   which performs the same float32 operations in the same order.
+1. **Shadow maps** (``splat_shadows``): per light, a near-orthographic light camera; the
+   first hair depth per map cell (a minimum over vertices, order independent) and, for
+   ambient occlusion, the outermost hair radius per direction from the head centre. The
+   head's depth from each light comes from :func:`rasterize_mesh`.
+2. **Vertices** (``shade_vertices``): projection through the camera (with distortion),
+   the width in mm projected to pixels, and Kajiya-Kay shading (diffuse sin(T, L); two
+   highlights sin(T', H)^e of tangents shifted along the tube's normal, after Scheuermann),
+   each light attenuated by the hair above the vertex (optical depth ``shadow_density`` x
+   mm below the first hair the light meets) and by the head's shadow.
+3. **Binning** (``bin_count``/``bin_fill``/``sort_tiles``): every segment goes to the
+   square screen tiles its box touches, keyed ``mid-depth bits << 32 | start vertex``; each
+   tile's keys are sorted (unique keys: a deterministic front-to-back order).
+4. **Compositing** (``composite_tiles``, one work-group per tile): each segment deposits,
+   on the pixels along its major axis, the overlap of each pixel's box with the strand's
+   band (so a strand of projected width w < 1 px leaves exactly w of "ink" per pixel of
+   length: fainter, never gone), depth-tested against the head, composited front to back
+   per pixel (C += T a c, T *= 1 - a) until the pixel is opaque.
 
 Occlusion between strands is resolved per segment: segments composite in front-to-back
 order of their mid-point depth (exact unless two segments cross in depth inside one pixel,
 where the nearer mid-point wins: invisible at hair scale). The head occludes per pixel by a
-depth test (fragments more than ``depth_bias`` mm behind the head surface are dropped);
-what the hair leaves uncovered shows the shaded head, else the background.
+depth test (fragments more than ``DEPTH_BIAS`` mm behind the head surface are dropped); what
+the hair leaves uncovered shows the Lambert-shaded head (NumPy), else the background.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import pathlib
 
 import numpy as np
 
@@ -40,31 +44,38 @@ __all__ = ["render_strands", "DEFAULT_LIGHTS"]
 # y down, z forward): a key light above left in front, a fill from the right, a rim from behind.
 DEFAULT_LIGHTS = ((-0.45, -0.75, -0.5, 2.2), (0.8, -0.2, -0.55, 0.7), (0.1, -0.5, 0.85, 1.4))
 
+MAX_LIGHTS = 8
 TILE = 32  # pixels per tile side
-T_MIN = 1.0 / 1024.0  # transmittance below which a pixel counts as opaque
+T_MIN = 1.0 / 512.0  # transmittance below which a pixel counts as opaque
 DEPTH_BIAS = 0.5  # mm a hair fragment may lie behind the head surface and still show
 PROFILE = 0.35  # how much a strand wider than a pixel darkens toward its silhouette
 NEAR = 1.0  # mm; segments nearer to the camera plane are dropped
+HEAD_BIAS = 2.0  # mm below the head's light-facing surface before a point is in its shadow
+AO_BINS = 48  # direction bins per cube face side of the ambient-occlusion map
+f32 = np.float32
+
+
+# --------------------------------------------------------------------------- the scene
 
 
 @dataclasses.dataclass
-class _Prepared:
-    """What both compositing backends consume."""
+class _Scene:
+    """Everything the kernels read, as host arrays (float32 / int32)."""
 
-    geo: np.ndarray  # (V, 4) float32 u, v, z, width_px per vertex
-    color: np.ndarray  # (V, 4) float32 linear r, g, b, 0 per vertex
-    tile_start: np.ndarray  # (ntiles + 1,) int32
-    items: np.ndarray  # (K,) int32 segment start vertices, front to back within each tile
-    head_depth: np.ndarray  # (H, W) float32, inf where no head
-    under: np.ndarray  # (H, W, 3) float32: the shaded head, else the background
-    head_mask: np.ndarray  # (H, W) bool
+    P: np.ndarray  # (V, 3) float32 points
+    strand_of: np.ndarray  # (V + 1,) int32 strand of each vertex (a sentinel -1 at the end)
+    offsets: np.ndarray  # (S + 1,) int32
+    strand_info: np.ndarray  # (S, 4) float32 albedo rgb, highlight shift jitter
+    strand_phase: np.ndarray  # (S,) float32
+    widths: np.ndarray | None  # (V,) float32 mm, or None (taper from the root width)
+    shade: dict  # scalars and small vectors of shade_params_t
+    light_cams: list  # of Camera, one per light
+    head_maps: np.ndarray  # concatenated head depth maps of the light cameras, inf = none
+    map_offsets: np.ndarray  # start of each light's map in the concatenated maps
+    head_centre: np.ndarray  # (3,) float64
     width: int
     height: int
-    tiles_x: int
     opacity: float
-
-
-# --------------------------------------------------------------------------- geometry helpers
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -72,39 +83,10 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(n, 1e-12)
 
 
-# (N, 3) @ (3, 3) through BLAS is very slow for tall, thin arrays when threads are busy;
-# einsum's own loop is not
-def _transform(X: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """R X + t for points (N, 3)."""
-    return np.einsum("ij,kj->ik", X, R) + t
-
-
-def _dot(A: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Row-wise dot products of (N, 3) with one vector (3,)."""
-    return np.einsum("ij,j->i", A, v)
-
-
-def _project(camera: Camera, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pixels (N, 2) with distortion, as Camera.project, and camera z (N,)."""
-    from hairgraph.nodes.types import _distort
-
-    xc = _transform(X, camera.R, camera.t)
-    z = xc[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xn = xc[:, :2] / z[:, None]
-    xn = _distort(xn, np.asarray(camera.dist, np.float64))
-    K = camera.K
-    uv = np.empty_like(xn)
-    uv[:, 0] = K[0, 0] * xn[:, 0] + K[0, 1] * xn[:, 1] + K[0, 2]
-    uv[:, 1] = K[1, 1] * xn[:, 1] + K[1, 2]
-    uv[z <= 0] = np.nan
-    return uv, z
-
-
 def _light_camera(direction: np.ndarray, lo: np.ndarray, hi: np.ndarray, cell: float) -> Camera:
-    """A (nearly orthographic) camera far along ``direction`` looking back at the box
-    [lo, hi], with pixels of ``cell`` mm at the box centre."""
-    z = -_unit(direction)
+    """A near-orthographic camera far along ``direction`` looking back at the box [lo, hi],
+    with pixels of ``cell`` mm at the box centre."""
+    z = -_unit(np.asarray(direction, np.float64))
     helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
     x = _unit(np.cross(helper, z))
     y = np.cross(z, x)
@@ -119,307 +101,325 @@ def _light_camera(direction: np.ndarray, lo: np.ndarray, hi: np.ndarray, cell: f
     return Camera(K, np.zeros(0), R, -R @ eye, size, size)
 
 
-class _ShadowMap:
-    """Light visibility from one direction: a deep-shadow estimate from the hair (optical
-    depth grows with the distance below the first hair the light meets) times the head's
-    hard shadow."""
-
-    def __init__(self, direction, points, head, lo, hi, cell, density):
-        self.cam = _light_camera(direction, lo, hi, cell)
-        self.density = density
-        self.cell = cell
-        W = self.cam.width
-        uv, z = self._project(points)
-        self.first = np.full(W * W, np.inf, np.float32)
-        if len(points):
-            np.minimum.at(self.first, self._index(uv), z.astype(np.float32))
-        self.first = self._spread(self.first.reshape(W, W))
-        self.head = rasterize_mesh(head, self.cam).depth if head is not None else None
-
-    def _project(self, X):
-        xc = _transform(np.asarray(X, np.float64), self.cam.R, self.cam.t)
-        uv = xc[:, :2] / xc[:, 2:3] * self.cam.K[0, 0] + self.cam.K[:2, 2]
-        return uv, xc[:, 2]
-
-    def _index(self, uv):
-        W = self.cam.width
-        ij = np.clip(np.rint(uv).astype(np.int64), 0, W - 1)
-        return ij[:, 1] * W + ij[:, 0]
-
-    @staticmethod
-    def _spread(first):
-        # a cell's first hit is the nearest over its neighbourhood, so sparse hair casts
-        # a continuous shadow rather than one per sampled cell
-        from scipy.ndimage import minimum_filter
-
-        return minimum_filter(first, size=3, mode="nearest").ravel()
-
-    def visibility(self, X: np.ndarray, *, head_bias: float = 2.0, hair: bool = True) -> np.ndarray:
-        uv, z = self._project(X)
-        idx = self._index(uv)
-        vis = np.ones(len(X), np.float32)
-        if hair:
-            below = np.maximum(z - self.first[idx], 0.0)
-            below[~np.isfinite(below)] = 0.0
-            vis = np.exp(-self.density * below).astype(np.float32)
-        if self.head is not None:
-            hd = self.head.ravel()[idx]
-            # soft over 2 mm, so the shadow edge on strands does not alias
-            vis *= np.clip(1.0 - (z - hd - head_bias) / 2.0, 0.0, 1.0).astype(np.float32)
-        return vis
-
-
-def _radial_occlusion(points, centre, density, bins=(90, 180)):
-    """Ambient occlusion of hair: exp(-density * depth below the hair's outer surface),
-    the depth measured radially from the head centre against the outermost hair in each
-    direction bin."""
-    d = points - centre
-    r = np.sqrt(np.einsum("ij,ij->i", d, d))
-    u = d / np.maximum(r, 1e-9)[:, None]
-    th = np.clip(((np.arccos(np.clip(u[:, 1], -1, 1)) / np.pi) * bins[0]).astype(np.int64), 0, bins[0] - 1)
-    ph = np.clip((((np.arctan2(u[:, 2], u[:, 0]) + np.pi) / (2 * np.pi)) * bins[1]).astype(np.int64), 0, bins[1] - 1)
-    cell = th * bins[1] + ph
-    outer = np.full(bins[0] * bins[1], -np.inf)
-    np.maximum.at(outer, cell, r)
-    from scipy.ndimage import maximum_filter
-
-    outer = maximum_filter(outer.reshape(bins), size=3, mode="wrap").ravel()
-    return np.exp(-density * (outer[cell] - r)).astype(np.float32)
-
-
-# --------------------------------------------------------------------------- preparation
-
-
-def _strand_layout(strands: Strands):
+def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Scene:
+    P = np.ascontiguousarray(np.asarray(strands.points, f32).reshape(-1, 3))
     counts = np.asarray(strands.counts, np.int64)
     offsets = np.concatenate([[0], np.cumsum(counts)])
-    strand_of = np.repeat(np.arange(len(counts)), counts)
-    local = np.arange(offsets[-1]) - offsets[:-1][strand_of]
-    return counts, offsets, strand_of, local
-
-
-def _vertex_tangents(P, counts, offsets):
-    n = len(P)
-    seg = np.zeros_like(P)
-    seg[:-1] = P[1:] - P[:-1]
-    is_root = np.zeros(n, bool)
-    is_tip = np.zeros(n, bool)
-    nz = counts > 0
-    is_root[offsets[:-1][nz]] = True
-    is_tip[offsets[1:][nz] - 1] = True
-    nxt = np.where(is_tip[:, None], 0.0, seg)
-    prv = np.zeros_like(P)
-    prv[1:] = seg[:-1]
-    prv[is_root] = 0.0
-    return _unit(_unit(nxt) + _unit(prv)), is_tip
-
-
-def _shade_vertices(P, T, strand_of, local, counts, strands, camera, head, lights_world, p):
-    """Per-vertex linear RGB: Kajiya-Kay diffuse and two shifted specular lobes per light,
-    times light visibility, plus occluded ambient."""
-    rng = np.random.default_rng(p["seed"])
-    S = len(counts)
-    base = np.asarray(strands.colors, np.float32) if strands.colors is not None else \
-        np.broadcast_to(np.asarray(p["hair_color"], np.float32), (S, 3))
-    cv = float(p["color_variation"])
-    # per strand: brightness (log-normal) and a smaller per-channel tint, so neighbouring
-    # strands read as individual hairs
-    gain = np.exp(cv * rng.standard_normal(S)).astype(np.float32)
-    tint = np.exp(0.25 * cv * rng.standard_normal((S, 3))).astype(np.float32)
-    shift_jitter = (0.5 * cv * rng.standard_normal(S)).astype(np.float32)
-    phase = rng.uniform(0, 2 * np.pi, S).astype(np.float32)
-    albedo = np.clip(base * gain[:, None] * tint, 0.0, 1.0)[strand_of]
-
-    centre = head.vertices.mean(axis=0) if head is not None else 0.5 * (P.min(axis=0) + P.max(axis=0))
-    radial = P - centre
-    # the tube's mean normal: radially out from the head, made perpendicular to the tangent
-    N = _unit(radial - np.sum(radial * T, axis=1, keepdims=True) * T)
-    V = _unit(camera.center - P)
-    # along-strand variation of the highlight position (hair is not a perfect cylinder)
-    arclen = np.zeros(len(P), np.float32)
-    seglen = np.zeros(len(P), np.float32)
-    d = P[1:] - P[:-1]
-    seglen[1:] = np.sqrt(np.einsum("ij,ij->i", d, d))
-    seglen[local == 0] = 0.0
-    arclen = np.cumsum(seglen)
-    offsets = np.concatenate([[0], np.cumsum(counts)])
-    arclen -= np.repeat(arclen[offsets[:-1][counts > 0]], counts[counts > 0])
-    wobble = 0.04 * np.sin(arclen / 7.0 + phase[strand_of])
-
-    ks1, ks2 = p["specular"]
-    e1, e2 = p["exponents"]
-    s1, s2 = p["shifts"]
-    T1 = _unit(T + (s1 + shift_jitter[strand_of] + wobble)[:, None] * N)
-    T2 = _unit(T + (s2 + shift_jitter[strand_of] + wobble)[:, None] * N)
-
-    lo, hi = P.min(axis=0), P.max(axis=0)
-    if head is not None:
-        lo, hi = np.minimum(lo, head.vertices.min(axis=0)), np.maximum(hi, head.vertices.max(axis=0))
-    density = float(p["shadow_density"])
-    occlusion = _radial_occlusion(P, centre, density) if density > 0 else np.ones(len(P), np.float32)
-    rgb = (p["ambient"] * occlusion)[:, None] * albedo
-    maps = []
-    for L, intensity in lights_world:
-        sm = _ShadowMap(L, P, head, lo, hi, p["shadow_cell"], density)
-        maps.append(sm)
-        vis = sm.visibility(P) * np.float32(intensity)
-        TL = _dot(T, L)
-        diffuse = np.sqrt(np.maximum(1.0 - TL * TL, 0.0))
-        H = _unit(L[None, :] + V)
-        c1 = np.sum(T1 * H, axis=1)
-        c2 = np.sum(T2 * H, axis=1)
-        spec1 = np.power(np.sqrt(np.maximum(1.0 - c1 * c1, 0.0)), e1)
-        spec2 = np.power(np.sqrt(np.maximum(1.0 - c2 * c2, 0.0)), e2)
-        # lobes fade where the light is behind the strand as seen from the camera side
-        facing = np.clip(0.5 + 0.5 * _dot(N, L), 0.0, 1.0)
-        rgb += vis[:, None] * (albedo * diffuse[:, None] * (0.5 + 0.5 * facing[:, None])
-                               + (ks1 * spec1 * facing)[:, None]
-                               + ks2 * (spec2 * facing)[:, None] * albedo)
-    return rgb.astype(np.float32), maps
-
-
-def _shade_head(raster, head, lights_world, maps, p):
-    """Lambert shading of the visible head pixels with interpolated vertex normals, the
-    hair's and the head's own shadows, and ambient."""
-    H, W = raster.face.shape
-    under = np.empty((H, W, 3), np.float32)
-    under[:] = np.asarray(p["background"], np.float32)
-    mask = raster.face >= 0
-    if not mask.any():
-        return under, mask
-    X = raster.position[mask].astype(np.float64)
-    tri = head.faces[raster.face[mask]]
-    A, B, C = (head.vertices[tri[:, k]] for k in range(3))
-    # barycentric coordinates of X in its face
-    v0, v1, v2 = B - A, C - A, X - A
-    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
-    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
-    den = np.maximum(d00 * d11 - d01 * d01, 1e-300)
-    b1 = (d11 * d20 - d01 * d21) / den
-    b2 = (d00 * d21 - d01 * d20) / den
-    b0 = 1 - b1 - b2
-    N = _unit(b0[:, None] * head.normals[tri[:, 0]] + b1[:, None] * head.normals[tri[:, 1]]
-              + b2[:, None] * head.normals[tri[:, 2]])
-    skin = np.asarray(p["skin_color"], np.float32)
-    light = np.full(len(X), p["ambient"], np.float32)
-    for (L, intensity), sm in zip(lights_world, maps):
-        # the head's own cast shadow with a bias along the normal against self-shadow acne
-        vis = sm.visibility(X + 1.5 * N, head_bias=1.0)
-        light += np.float32(intensity) * vis * np.maximum(_dot(N, L), 0.0).astype(np.float32)
-    under[mask] = light[:, None] * skin
-    return under, mask
-
-
-def _prepare(strands, camera, head, p) -> _Prepared:
-    W, H = int(camera.width), int(camera.height)
-    P = np.asarray(strands.points, np.float64).reshape(-1, 3)
-    counts, offsets, strand_of, local = _strand_layout(strands)
     if len(P) != offsets[-1]:
         raise ValueError(f"strands: counts sum to {offsets[-1]} but there are {len(P)} points")
+    if len(P) >= 2**31 - 2:
+        raise ValueError("strands: more than 2^31 points")
+    S = len(counts)
+    strand_of = np.empty(len(P) + 1, np.int32)
+    strand_of[:-1] = np.repeat(np.arange(S, dtype=np.int32), counts)
+    strand_of[-1] = -1
+
+    rng = np.random.default_rng(p["seed"])
+    base = np.asarray(strands.colors, f32) if strands.colors is not None else \
+        np.broadcast_to(np.asarray(p["hair_color"], f32), (S, 3))
+    cv = float(p["color_variation"])
+    # per strand: a brightness (log-normal), a smaller per-channel tint and a highlight
+    # shift, so that neighbouring strands read as individual hairs
+    gain = np.exp(cv * rng.standard_normal(S))
+    tint = np.exp(0.25 * cv * rng.standard_normal((S, 3)))
+    info = np.empty((S, 4), f32)
+    info[:, :3] = np.clip(base * (gain[:, None] * tint), 0.0, 1.0)
+    info[:, 3] = 0.5 * cv * rng.standard_normal(S)
+    phase = rng.uniform(0, 1, S).astype(f32)
 
     lights = np.asarray(p["lights"], np.float64).reshape(-1, 4)
+    if not 1 <= len(lights) <= MAX_LIGHTS:
+        raise ValueError(f"lights: 1 to {MAX_LIGHTS} lights are supported, got {len(lights)}")
     dirs = _unit(lights[:, :3])
     if p["light_space"] == "camera":
         dirs = dirs @ camera.R  # R^T d per row
-    lights_world = [(d, float(i)) for d, i in zip(dirs, lights[:, 3])]
-
-    # projection (with distortion) and per-vertex depth and width
-    uv, z = _project(camera, P)
-    f = 0.5 * (camera.K[0, 0] + camera.K[1, 1])
-    if strands.widths is not None:
-        wmm = np.asarray(strands.widths, np.float64)
-    else:
-        frac = local / np.maximum(counts[strand_of] - 1, 1)
-        wmm = p["width_mm"] * (1.0 + (p["tip_width"] - 1.0) * frac)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        wpx = wmm * f / z
-
     if len(P):
-        T, is_tip = _vertex_tangents(P, counts, offsets)
-        rgb, maps = _shade_vertices(P, T, strand_of, local, counts, strands, camera, head, lights_world, p)
+        lo, hi = P.min(axis=0).astype(np.float64), P.max(axis=0).astype(np.float64)
     else:
-        is_tip = np.zeros(0, bool)
-        rgb = np.zeros((0, 3), np.float32)
-        maps = [_ShadowMap(L, P, head, *head.bounds(), p["shadow_cell"], p["shadow_density"])
-                for L, _ in lights_world] if head is not None else []
-
-    geo = np.zeros((len(P) + 1, 4), np.float32)  # one spare vertex so i + 1 is always valid
-    geo[:-1, 0:2] = uv
-    geo[:-1, 2] = z
-    geo[:-1, 3] = wpx
-    color = np.zeros((len(P) + 1, 4), np.float32)
-    color[:-1, :3] = rgb
-
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     if head is not None:
-        raster = rasterize_mesh(head, camera)
-        head_depth = raster.depth
-        under, head_mask = _shade_head(raster, head, lights_world, maps, p)
-    else:
-        head_depth = np.full((H, W), np.inf, np.float32)
-        under = np.empty((H, W, 3), np.float32)
-        under[:] = np.asarray(p["background"], np.float32)
-        head_mask = np.zeros((H, W), bool)
+        lo, hi = np.minimum(lo, head.vertices.min(axis=0)), np.maximum(hi, head.vertices.max(axis=0))
+    if not np.all(np.isfinite(lo)):
+        lo, hi = np.zeros(3), np.ones(3)
+    centre = head.vertices.mean(axis=0) if head is not None else 0.5 * (lo + hi)
+    cams = [_light_camera(d, lo, hi, float(p["shadow_cell"])) for d in dirs]
+    sizes = [c.width * c.height for c in cams]
+    map_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    head_maps = np.full(map_offsets[-1], np.inf, f32)
+    if head is not None:
+        for c, o in zip(cams, map_offsets):
+            head_maps[o:o + c.width * c.height] = rasterize_mesh(head, c).depth.ravel()
 
-    # segments: start vertices that are not tips, both ends in front of the camera
-    start = np.flatnonzero(~is_tip).astype(np.int64)
-    ok = (z[start] > NEAR) & (z[start + 1] > NEAR) & np.all(np.isfinite(uv[start]), 1) \
-        & np.all(np.isfinite(uv[start + 1]), 1)
-    start = start[ok]
-    a, b = geo[start], geo[start + 1]
-    margin = 0.75 * np.maximum(a[:, 3], b[:, 3]) + 1.0
+    K = camera.K
+    dist = np.zeros(5)
+    d = np.asarray(camera.dist, np.float64).ravel()
+    dist[:len(d)] = d[:5]
+    shade = dict(R=camera.R, t=camera.t, fx=K[0, 0], fy=K[1, 1], skew=K[0, 1], cx=K[0, 2], cy=K[1, 2],
+                 dist=dist, eye=camera.center, head_centre=centre, light_dir=dirs, light_intensity=lights[:, 3],
+                 n_lights=len(lights), has_dist=int(np.any(dist != 0)), ao_bins=AO_BINS, unused=0,
+                 ambient=p["ambient"], ks1=p["specular"][0], ks2=p["specular"][1], e1=p["exponents"][0],
+                 e2=p["exponents"][1], s1=p["shifts"][0], s2=p["shifts"][1], density=p["shadow_density"],
+                 root_width=p["width_mm"], tip_width=p["tip_width"], f_mean=0.5 * (K[0, 0] + K[1, 1]),
+                 head_bias=HEAD_BIAS)
+    widths = None if strands.widths is None else np.ascontiguousarray(np.asarray(strands.widths, f32))
+    return _Scene(P, strand_of, offsets.astype(np.int32), info, phase, widths, shade, cams, head_maps,
+                  map_offsets, centre, int(camera.width), int(camera.height), float(p["opacity"]))
+
+
+# --------------------------------------------------------------------------- NumPy twins
+
+
+def _xform(R, t, P):
+    """R p + t in float32, in the kernel's order of operations."""
+    R, t = np.asarray(R, f32), np.asarray(t, f32)
+    x, y, z = P[:, 0], P[:, 1], P[:, 2]
+    return [R[k, 0] * x + R[k, 1] * y + R[k, 2] * z + t[k] for k in range(3)]
+
+
+def _unit3(x, y, z):
+    s = np.fmax(np.sqrt(x * x + y * y + z * z), f32(1e-12))
+    return x / s, y / s, z / s
+
+
+def _light_cell(cam: Camera, offset: int, q):
+    f, c = f32(cam.K[0, 0]), f32(cam.K[0, 2])
+    u = f * q[0] / q[2] + c
+    v = f * q[1] / q[2] + c
+    hi = f32(cam.width - 1)
+    ix = np.clip(np.rint(u), f32(0), hi).astype(np.int64)
+    iy = np.clip(np.rint(v), f32(0), hi).astype(np.int64)
+    return offset + iy * cam.width + ix
+
+
+def _direction_bin(dx, dy, dz, n):
+    """Cube-map bin of directions (any length): the face of the largest component, then
+    an n x n grid on the face."""
+    ax, ay, az = np.abs(dx), np.abs(dy), np.abs(dz)
+    on_x = (ax >= ay) & (ax >= az)
+    on_y = ~on_x & (ay >= az)
+    face = np.where(on_x, np.where(dx >= 0, 0, 1), np.where(on_y, np.where(dy >= 0, 2, 3), np.where(dz >= 0, 4, 5)))
+    m = np.where(on_x, ax, np.where(on_y, ay, az))
+    a = np.where(on_x, dy, dx)
+    b = np.where(on_x, dz, np.where(on_y, dz, dy))
+    s = f32(0.5) * f32(n) / np.fmax(m, f32(1e-20))
+    i = np.clip((a * s + f32(0.5) * f32(n)).astype(np.int64), 0, n - 1)
+    j = np.clip((b * s + f32(0.5) * f32(n)).astype(np.int64), 0, n - 1)
+    return (face * n + i) * n + j
+
+
+_LOG2 = [f32(c) for c in (-0.025790711864829063, 0.12146852910518646, -0.2773372232913971, 0.45715612173080444,
+                          -0.7180331945419312, 1.4425348043441772)]
+_EXP2 = [f32(c) for c in (0.00021796271903440356, 0.0012414237717166543, 0.009681276977062225, 0.0554824098944664,
+                          0.24022991955280304, 0.6931470036506653)]
+
+
+def _fast_log2(x):
+    """The kernel's polynomial log2 of x > 0 (float32)."""
+    bits = np.asarray(x, f32).view(np.int32)
+    e = ((bits >> 23) - 127).astype(f32)
+    t = ((bits & 0x007FFFFF) | 0x3F800000).view(f32) - f32(1)
+    p = _LOG2[0] * t + _LOG2[1]
+    for c in _LOG2[2:]:
+        p = p * t + c
+    return e + p * t
+
+
+def _fast_exp2(y):
+    """The kernel's polynomial exp2 (float32)."""
+    y = np.clip(np.asarray(y, f32), f32(-126), f32(126))
+    fi = np.floor(y)
+    t = y - fi
+    p = _EXP2[0] * t + _EXP2[1]
+    for c in _EXP2[2:]:
+        p = p * t + c
+    p = p * t + f32(1)
+    return (p.view(np.int32) + (fi.astype(np.int32) << 23)).view(f32)
+
+
+def _fast_exp(x):
+    return _fast_exp2(np.asarray(x, f32) * f32(1.44269504))
+
+
+def _lobe(x, e):
+    """x^e for x in [0, 1] (0 for x <= 0), as the kernel's ``lobe``."""
+    return np.where(x > 0, _fast_exp2(e * _fast_log2(np.where(x > 0, x, f32(1)))), f32(0)).astype(f32)
+
+
+def _wave(x):
+    """The kernel's sine-like wave of period 1."""
+    h = f32(4) * np.abs(x - np.floor(x) - f32(0.5)) - f32(1)
+    return h * (f32(1.5) - f32(0.5) * h * h)
+
+
+def _splat_numpy(sc: _Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Twin of ``splat_shadows``: raw first-hit maps and outer radii (float32)."""
+    first = np.full(sc.map_offsets[-1], np.inf, f32)
+    P = sc.P[::2]  # every second vertex, as the kernel
+    for cam, off in zip(sc.light_cams, sc.map_offsets):
+        q = _xform(cam.R, cam.t, P)
+        np.minimum.at(first, _light_cell(cam, int(off), q), q[2])
+    c = sc.head_centre.astype(f32)
+    dx, dy, dz = P[:, 0] - c[0], P[:, 1] - c[1], P[:, 2] - c[2]
+    r = np.sqrt(dx * dx + dy * dy + dz * dz)
+    outer = np.zeros(6 * AO_BINS * AO_BINS, f32)
+    np.maximum.at(outer, _direction_bin(dx, dy, dz, AO_BINS), r)
+    return first, outer
+
+
+def _filter_maps(sc: _Scene, first: np.ndarray, outer: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A cell's first hit is the nearest over its 3 x 3 neighbourhood (and the outer radius
+    the largest), so sparse hair casts a continuous shadow rather than one per cell."""
+    from scipy.ndimage import maximum_filter, minimum_filter
+
+    out = np.empty_like(first)
+    for cam, o in zip(sc.light_cams, sc.map_offsets):
+        n = cam.width * cam.height
+        out[o:o + n] = minimum_filter(first[o:o + n].reshape(cam.height, cam.width), size=3, mode="nearest").ravel()
+    # per cube face (neighbours across face edges are left out)
+    outer = maximum_filter(outer.reshape(6, AO_BINS, AO_BINS), size=(1, 3, 3), mode="nearest").ravel()
+    return out, outer
+
+
+def _shade_numpy(sc: _Scene, first: np.ndarray, outer: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Twin of ``shade_vertices``: geo (V + 1, 4) and color (V + 1, 4) float32 (one spare
+    vertex so that i + 1 is always valid)."""
+    sp = sc.shade
+    P = sc.P
+    V = len(P)
+    geo = np.zeros((V + 1, 4), f32)
+    color = np.zeros((V + 1, 4), f32)
+    if V == 0:
+        return geo, color
+    s = sc.strand_of[:-1].astype(np.int64)
+    o0, o1 = sc.offsets[s].astype(np.int64), sc.offsets[s + 1].astype(np.int64)
+    idx = np.arange(V)
+    nxt = np.zeros_like(P)
+    has_next = idx + 1 < o1
+    nxt[has_next] = P[1:][has_next[:-1]] - P[:-1][has_next[:-1]]
+    prv = np.zeros_like(P)
+    has_prev = idx > o0
+    prv[has_prev] = P[has_prev] - P[idx[has_prev] - 1]
+    un = _unit3(nxt[:, 0], nxt[:, 1], nxt[:, 2])
+    up = _unit3(prv[:, 0], prv[:, 1], prv[:, 2])
+    T = _unit3(un[0] + up[0], un[1] + up[1], un[2] + up[2])
+
+    xc = _xform(sp["R"], sp["t"], P)
+    xn, yn = xc[0] / xc[2], xc[1] / xc[2]
+    if sp["has_dist"]:
+        k1, k2, p1, p2, k3 = (f32(v) for v in sp["dist"])
+        two = f32(2)
+        r2 = xn * xn + yn * yn
+        radial = f32(1) + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
+        xd = xn * radial + two * p1 * xn * yn + p2 * (r2 + two * xn * xn)
+        yd = yn * radial + p1 * (r2 + two * yn * yn) + two * p2 * xn * yn
+        xn, yn = xd, yd
+    geo[:V, 0] = f32(sp["fx"]) * xn + f32(sp["skew"]) * yn + f32(sp["cx"])
+    geo[:V, 1] = f32(sp["fy"]) * yn + f32(sp["cy"])
+    geo[:V, 2] = xc[2]
+    frac = (idx - o0).astype(f32) / np.maximum(o1 - o0 - 1, 1).astype(f32)
+    if sc.widths is not None:
+        wmm = sc.widths
+    else:
+        wmm = f32(sp["root_width"]) * (f32(1) + (f32(sp["tip_width"]) - f32(1)) * frac)
+    geo[:V, 3] = wmm * f32(sp["f_mean"]) / xc[2]
+
+    eye, hc = np.asarray(sp["eye"], f32), np.asarray(sp["head_centre"], f32)
+    Vd = _unit3(eye[0] - P[:, 0], eye[1] - P[:, 1], eye[2] - P[:, 2])
+    rad = (P[:, 0] - hc[0], P[:, 1] - hc[1], P[:, 2] - hc[2])
+    rt = rad[0] * T[0] + rad[1] * T[1] + rad[2] * T[2]
+    N = _unit3(rad[0] - rt * T[0], rad[1] - rt * T[1], rad[2] - rt * T[2])
+    info = sc.strand_info[s]
+    albedo = (info[:, 0], info[:, 1], info[:, 2])
+    wobble = f32(0.04) * _wave(f32(3) * frac + sc.strand_phase[s])
+    sh1 = f32(sp["s1"]) + info[:, 3] + wobble
+    sh2 = f32(sp["s2"]) + info[:, 3] + wobble
+    T1 = _unit3(T[0] + sh1 * N[0], T[1] + sh1 * N[1], T[2] + sh1 * N[2])
+    T2 = _unit3(T[0] + sh2 * N[0], T[1] + sh2 * N[1], T[2] + sh2 * N[2])
+
+    r = np.sqrt(rad[0] * rad[0] + rad[1] * rad[1] + rad[2] * rad[2])
+    density = f32(sp["density"])
+    occl = _fast_exp(-density * (outer[_direction_bin(*rad, AO_BINS)] - r))
+    amb = f32(sp["ambient"]) * occl
+    rgb = [amb * albedo[0], amb * albedo[1], amb * albedo[2]]
+    dot = lambda a, b: a[0] * b[0] + a[1] * b[1] + a[2] * b[2]  # noqa: E731
+    for li, (cam, off) in enumerate(zip(sc.light_cams, sc.map_offsets)):
+        L = tuple(f32(v) for v in sp["light_dir"][li])
+        q = _xform(cam.R, cam.t, P)
+        cell = _light_cell(cam, int(off), q)
+        f0 = first[cell]
+        with np.errstate(invalid="ignore", over="ignore"):
+            vis = np.where(np.isfinite(f0), _fast_exp(-density * np.fmax(q[2] - f0, f32(0))), f32(1))
+        hd = sc.head_maps[cell]
+        with np.errstate(invalid="ignore"):
+            hv = np.clip(f32(1) - (q[2] - hd - f32(sp["head_bias"])) / f32(2), f32(0), f32(1))
+        vis = np.where(np.isfinite(hd), vis * hv, vis) * f32(sp["light_intensity"][li])
+        TL = dot(T, L)
+        diffuse = np.sqrt(np.fmax(f32(1) - TL * TL, f32(0)))
+        H = _unit3(L[0] + Vd[0], L[1] + Vd[1], L[2] + Vd[2])
+        c1, c2 = dot(T1, H), dot(T2, H)
+        spec1 = _lobe(f32(1) - c1 * c1, f32(0.5) * f32(sp["e1"]))
+        spec2 = _lobe(f32(1) - c2 * c2, f32(0.5) * f32(sp["e2"]))
+        facing = np.clip(f32(0.5) + f32(0.5) * dot(N, L), f32(0), f32(1))
+        kd = diffuse * (f32(0.5) + f32(0.5) * facing)
+        w1 = f32(sp["ks1"]) * spec1 * facing
+        w2 = f32(sp["ks2"]) * spec2 * facing
+        for k in range(3):
+            rgb[k] = rgb[k] + vis * (albedo[k] * kd + w1 + w2 * albedo[k])
+    for k in range(3):
+        color[:V, k] = rgb[k]
+    return geo, color
+
+
+def _bin_numpy(sc: _Scene, geo: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Twin of ``bin_count``/``bin_fill``/``sort_tiles``: tile offsets (ntiles + 1,) int32
+    and the sorted keys (uint64) per tile; also tiles_x."""
+    W, H = sc.width, sc.height
     tiles_x, tiles_y = -(-W // TILE), -(-H // TILE)
-    tx0 = np.floor((np.minimum(a[:, 0], b[:, 0]) - margin) / TILE).astype(np.int64)
-    tx1 = np.floor((np.maximum(a[:, 0], b[:, 0]) + margin) / TILE).astype(np.int64)
-    ty0 = np.floor((np.minimum(a[:, 1], b[:, 1]) - margin) / TILE).astype(np.int64)
-    ty1 = np.floor((np.maximum(a[:, 1], b[:, 1]) + margin) / TILE).astype(np.int64)
-    on = (tx1 >= 0) & (ty1 >= 0) & (tx0 < tiles_x) & (ty0 < tiles_y)
-    start, a, b = start[on], a[on], b[on]
-    tx0, tx1 = np.clip(tx0[on], 0, tiles_x - 1), np.clip(tx1[on], 0, tiles_x - 1)
-    ty0, ty1 = np.clip(ty0[on], 0, tiles_y - 1), np.clip(ty1[on], 0, tiles_y - 1)
-
-    # front to back: 16-bit quantised mid depth with a stable (radix) sort keeps strand
-    # order among ties, so the order is deterministic
-    mid = 0.5 * (a[:, 2] + b[:, 2])
-    if len(mid):
-        lo_z, hi_z = float(mid.min()), float(mid.max())
-        q = ((mid - lo_z) * (65535.0 / max(hi_z - lo_z, 1e-6))).astype(np.uint16)
-        order = np.argsort(q, kind="stable")
-    else:
-        order = np.zeros(0, np.int64)
-    start, tx0, tx1, ty0, ty1 = start[order], tx0[order], tx1[order], ty0[order], ty1[order]
+    ntiles = tiles_x * tiles_y
+    V = len(sc.P)
+    i = np.arange(max(V - 1, 0))
+    a, b = geo[i], geo[i + 1]
+    ok = (sc.strand_of[i + 1] == sc.strand_of[i]) & (a[:, 2] > f32(NEAR)) & (b[:, 2] > f32(NEAR))
+    ok &= np.isfinite(a[:, 0]) & np.isfinite(a[:, 1]) & np.isfinite(b[:, 0]) & np.isfinite(b[:, 1])
+    margin = f32(0.75) * np.fmax(a[:, 3], b[:, 3]) + f32(1)
+    ts = f32(TILE)
+    with np.errstate(invalid="ignore"):
+        fx0 = np.floor((np.fmin(a[:, 0], b[:, 0]) - margin) / ts)
+        fx1 = np.floor((np.fmax(a[:, 0], b[:, 0]) + margin) / ts)
+        fy0 = np.floor((np.fmin(a[:, 1], b[:, 1]) - margin) / ts)
+        fy1 = np.floor((np.fmax(a[:, 1], b[:, 1]) + margin) / ts)
+        ok &= ~((fx1 < 0) | (fy1 < 0) | (fx0 >= tiles_x) | (fy0 >= tiles_y))
+    i, fx0, fx1, fy0, fy1, a, b = i[ok], fx0[ok], fx1[ok], fy0[ok], fy1[ok], a[ok], b[ok]
+    tx0, ty0 = np.fmax(fx0, 0).astype(np.int64), np.fmax(fy0, 0).astype(np.int64)
+    tx1, ty1 = np.fmin(fx1, tiles_x - 1).astype(np.int64), np.fmin(fy1, tiles_y - 1).astype(np.int64)
+    mid = f32(0.5) * (a[:, 2] + b[:, 2])
+    key = (mid.view(np.uint32).astype(np.uint64) << np.uint64(32)) | i.astype(np.uint64)
     nx = tx1 - tx0 + 1
     n = nx * (ty1 - ty0 + 1)
-    seg = np.repeat(np.arange(len(start)), n)
+    seg = np.repeat(np.arange(len(i)), n)
     k = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)
-    nxs = nx[seg]
-    tile = (ty0[seg] + k // nxs) * tiles_x + tx0[seg] + k % nxs
-    ntiles = tiles_x * tiles_y
-    tile_key = tile.astype(np.uint16 if ntiles <= 65536 else np.uint32)
-    by_tile = np.argsort(tile_key, kind="stable")
-    items = start[seg[by_tile]].astype(np.int32)
+    tile = (ty0[seg] + k // nx[seg]) * tiles_x + tx0[seg] + k % nx[seg]
+    keys = key[seg]
+    order = np.lexsort((keys, tile))
     tile_start = np.zeros(ntiles + 1, np.int64)
     tile_start[1:] = np.cumsum(np.bincount(tile, minlength=ntiles))
-    return _Prepared(geo, color, tile_start.astype(np.int32), items, head_depth.astype(np.float32), under,
-                     head_mask, W, H, tiles_x, float(p["opacity"]))
+    return tile_start.astype(np.int32), keys[order], tiles_x
 
 
-# --------------------------------------------------------------------------- compositing
-
-
-def _fragments_numpy(prep: _Prepared):
-    """Every (pixel, fragment) the kernel would visit, in the kernel's arithmetic: returns
-    pixel index, tile-list position (the compositing order), alpha, shade-weighted colour
-    and depth of each covered fragment."""
-    f32 = np.float32
-    tiles = np.repeat(np.arange(len(prep.tile_start) - 1), np.diff(prep.tile_start))
-    order = np.arange(len(prep.items))
-    i = prep.items.astype(np.int64)
-    ga, gb = prep.geo[i], prep.geo[i + 1]
-    ca, cb = prep.color[i, :3], prep.color[i + 1, :3]
-    x0 = (tiles % prep.tiles_x) * TILE
-    y0 = (tiles // prep.tiles_x) * TILE
-    x1 = np.minimum(x0 + TILE, prep.width)
-    y1 = np.minimum(y0 + TILE, prep.height)
+def _composite_numpy(sc: _Scene, geo, color, tile_start, keys, tiles_x, head_depth) -> np.ndarray:
+    """Twin of ``composite_tiles``: (H * W, 4) float32 (r, g, b, T)."""
+    W, H = sc.width, sc.height
+    out = np.zeros((W * H, 4), f32)
+    out[:, 3] = 1.0
+    tiles = np.repeat(np.arange(len(tile_start) - 1), np.diff(tile_start))
+    order = np.arange(len(keys))
+    vi = (keys & np.uint64(0xFFFFFFFF)).astype(np.int64)
+    ga, gb = geo[vi], geo[vi + 1]
+    ca, cb = color[vi, :3], color[vi + 1, :3]
+    x0 = (tiles % tiles_x) * TILE
+    y0 = (tiles // tiles_x) * TILE
+    x1 = np.minimum(x0 + TILE, W)
+    y1 = np.minimum(y0 + TILE, H)
     dx = gb[:, 0] - ga[:, 0]
     dy = gb[:, 1] - ga[:, 1]
     xmajor = np.abs(dx) >= np.abs(dy)
@@ -429,15 +429,14 @@ def _fragments_numpy(prep: _Prepared):
     db = np.where(xmajor, dy, dx)
     keep = da != 0
     with np.errstate(divide="ignore", invalid="ignore"):
-        stretch = (np.sqrt(dx * dx + dy * dy) / np.abs(da)).astype(f32)
+        stretch = np.sqrt(dx * dx + dy * dy) / np.abs(da)
     alo, ahi = np.where(xmajor, x0, y0), np.where(xmajor, x1, y1)
     blo, bhi = np.where(xmajor, y0, x0), np.where(xmajor, y1, x1)
-    with np.errstate(invalid="ignore"):
-        as_ = np.maximum(np.ceil(np.fmin(a0, a0 + da)), alo)
-        ae = np.minimum(np.floor(np.fmax(a0, a0 + da)), ahi - 1)
-    n_a = np.where(keep, np.maximum(ae - as_ + 1, 0), 0).astype(np.int64)
+    as_ = np.fmax(np.ceil(np.fmin(a0, a0 + da)), alo.astype(f32)).astype(np.int64)
+    ae = np.fmin(np.floor(np.fmax(a0, a0 + da)), (ahi - 1).astype(f32)).astype(np.int64)
+    n_a = np.where(keep, np.maximum(ae - as_ + 1, 0), 0)
     # expand to (item, a)
-    it = np.repeat(np.arange(len(i)), n_a)
+    it = np.repeat(np.arange(len(vi)), n_a)
     a = (as_[it] + (np.arange(len(it)) - np.repeat(np.cumsum(n_a) - n_a, n_a))).astype(f32)
     t = (a - a0[it]) / da[it]
     ok = (t >= 0) & (t < 1)
@@ -445,47 +444,35 @@ def _fragments_numpy(prep: _Prepared):
     bc = b0[it] + t * db[it]
     wpx = ga[it, 3] + t * (gb[it, 3] - ga[it, 3])
     hw = f32(0.5) * wpx * stretch[it]
+    bs = np.fmax(np.ceil(bc - hw - f32(0.5)), blo[it].astype(f32)).astype(np.int64)
+    be = np.fmin(np.floor(bc + hw + f32(0.5)), (bhi[it] - 1).astype(f32)).astype(np.int64)
     z = ga[it, 2] + t * (gb[it, 2] - ga[it, 2])
-    bs = np.maximum(np.ceil(bc - hw - f32(0.5)), blo[it])
-    be = np.minimum(np.floor(bc + hw + f32(0.5)), bhi[it] - 1)
-    n_b = np.maximum(be - bs + 1, 0).astype(np.int64)
+    col = ca[it] + t[:, None] * (cb[it] - ca[it])
+    wide = f32(PROFILE) * np.clip(wpx - f32(1), f32(0), f32(1))
+    n_b = np.maximum(be - bs + 1, 0)
     # expand to (item, a, b)
     j = np.repeat(np.arange(len(it)), n_b)
     b = (bs[j] + (np.arange(len(j)) - np.repeat(np.cumsum(n_b) - n_b, n_b))).astype(f32)
     bcj, hwj = bc[j], hw[j]
     cov = np.fmin(b + f32(0.5), bcj + hwj) - np.fmax(b - f32(0.5), bcj - hwj)
-    ok = cov > 0
-    j, b, cov = j[ok], b[ok], cov[ok]
     itj = it[j]
     x = np.where(xmajor[itj], a[j], b).astype(np.int64)
     y = np.where(xmajor[itj], b, a[j]).astype(np.int64)
-    pix = y * prep.width + x
-    zj = z[j]
-    visible = ~(zj > prep.head_depth.ravel()[pix] + f32(DEPTH_BIAS))
-    j, b, cov, itj, pix = j[visible], b[visible], cov[visible], itj[visible], pix[visible]
-    alpha = f32(prep.opacity) * np.fmin(cov, f32(1.0))
+    pix = y * W + x
+    ok = (cov > 0) & ~(z[j] > head_depth.ravel()[pix] + f32(DEPTH_BIAS))
+    j, b, cov, pix = j[ok], b[ok], cov[ok], pix[ok]
+    alpha = f32(sc.opacity) * np.fmin(cov, f32(1))
     s = (b - bc[j]) / np.fmax(hw[j], f32(0.5))
-    shade = f32(1.0) - f32(PROFILE) * np.clip(wpx[j] - f32(1.0), f32(0.0), f32(1.0)) * np.fmin(s * s, f32(1.0))
-    tj = t[j][:, None]
-    col = ca[itj] + tj * (cb[itj] - ca[itj])
-    return pix, order[itj], alpha.astype(f32), shade.astype(f32), col.astype(f32)
-
-
-def _composite_numpy(prep: _Prepared) -> np.ndarray:
-    """NumPy reference of ``composite_tiles``: (H*W, 4) float32 (r, g, b, T)."""
-    f32 = np.float32
-    out = np.zeros((prep.width * prep.height, 4), f32)
-    out[:, 3] = 1.0
-    pix, rank, alpha, shade, col = _fragments_numpy(prep)
+    shade = f32(1) - wide[j] * np.fmin(s * s, f32(1))
+    rank = order[it[j]]
     if not len(pix):
         return out
     # per pixel, fragments in the tile list's order; then composite layer by layer (the
     # k-th fragment of every pixel at once), which is the kernel's sequential loop per pixel
     srt = np.lexsort((rank, pix))
-    pix, alpha, shade, col = pix[srt], alpha[srt], shade[srt], col[srt]
+    pix, alpha, shade, j = pix[srt], alpha[srt], shade[srt], j[srt]
     first = np.r_[0, np.flatnonzero(np.diff(pix)) + 1]
-    counts = np.diff(np.r_[first, len(pix)])
-    layer = np.arange(len(pix)) - np.repeat(first, counts)
+    layer = np.arange(len(pix)) - np.repeat(first, np.diff(np.r_[first, len(pix)]))
     by_layer = np.argsort(layer, kind="stable")
     bounds = np.r_[0, np.cumsum(np.bincount(layer))]
     for k in range(len(bounds) - 1):
@@ -497,39 +484,62 @@ def _composite_numpy(prep: _Prepared) -> np.ndarray:
             continue
         sel, p, T = sel[live], p[live], T[live]
         wt = T * alpha[sel] * shade[sel]
-        out[p, :3] += wt[:, None] * col[sel]
-        out[p, 3] = T * (f32(1.0) - alpha[sel])
+        out[p, :3] += wt[:, None] * col[j[sel]]
+        out[p, 3] = T * (f32(1) - alpha[sel])
     return out
 
 
-def _composite_opencl(prep: _Prepared) -> np.ndarray:
-    import pyopencl as cl
+# --------------------------------------------------------------------------- the head
 
-    from hairgraph.nodes import _opencl
 
-    queue = _opencl.get_queue()
-    src = (pathlib.Path(__file__).with_name("strands.cl")).read_text()
-    prog = _opencl.build_program(src)
-    ctx = queue.context
-    mf = cl.mem_flags
-
-    def buf(a):
-        a = np.ascontiguousarray(a)
-        if a.nbytes == 0:
-            a = np.zeros(1, a.dtype)
-        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
-
-    out = np.empty((prep.width * prep.height, 4), np.float32)
-    out_buf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
-    ntiles = len(prep.tile_start) - 1
-    kernel = cl.Kernel(prog, "composite_tiles")
-    kernel(queue, (ntiles,), (1,), buf(prep.geo), buf(prep.color), buf(prep.tile_start), buf(prep.items),
-           buf(prep.head_depth), out_buf, np.int32(prep.width), np.int32(prep.height), np.int32(prep.tiles_x),
-           np.int32(TILE), np.float32(prep.opacity), np.float32(DEPTH_BIAS), np.float32(PROFILE),
-           np.float32(T_MIN))
-    cl.enqueue_copy(queue, out, out_buf)
-    queue.finish()
+def _map_visibility(sc: _Scene, first: np.ndarray, X: np.ndarray, normals: np.ndarray) -> list[np.ndarray]:
+    """Per light, the visibility of surface points X (the head): the hair's deep shadow and
+    the head's own cast shadow (points lifted along their normals against shadow acne)."""
+    out = []
+    density = float(sc.shade["density"])
+    Xl = X + 1.5 * normals
+    for cam, off in zip(sc.light_cams, sc.map_offsets):
+        q = np.einsum("ij,kj->ik", Xl, cam.R) + cam.t
+        u = cam.K[0, 0] * q[:, 0] / q[:, 2] + cam.K[0, 2]
+        v = cam.K[0, 0] * q[:, 1] / q[:, 2] + cam.K[0, 2]
+        ix = np.clip(np.rint(u), 0, cam.width - 1).astype(np.int64)
+        iy = np.clip(np.rint(v), 0, cam.height - 1).astype(np.int64)
+        cell = off + iy * cam.width + ix
+        f0 = first[cell].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            vis = np.where(np.isfinite(f0), np.exp(-density * np.maximum(q[:, 2] - f0, 0)), 1.0)
+            hd = sc.head_maps[cell].astype(np.float64)
+            vis = np.where(np.isfinite(hd), vis * np.clip(1.0 - (q[:, 2] - hd - 1.0) / 2.0, 0, 1), vis)
+        out.append(vis.astype(f32))
     return out
+
+
+def _shade_head(sc: _Scene, raster, head: Mesh, first: np.ndarray, p: dict):
+    """Lambert shading of the visible head pixels (interpolated vertex normals, the hair's
+    and the head's shadows, ambient): the image under the hair, and the head mask."""
+    under = np.empty((sc.height, sc.width, 3), f32)
+    under[:] = np.asarray(p["background"], f32)
+    mask = raster.face >= 0
+    if not mask.any():
+        return under, mask
+    X = raster.position[mask].astype(np.float64)
+    tri = head.faces[raster.face[mask]]
+    A, B, C = (head.vertices[tri[:, k]] for k in range(3))
+    v0, v1, v2 = B - A, C - A, X - A
+    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
+    d20, d21 = (v2 * v0).sum(1), (v2 * v1).sum(1)
+    den = np.maximum(d00 * d11 - d01 * d01, 1e-300)
+    b1 = (d11 * d20 - d01 * d21) / den
+    b2 = (d00 * d21 - d01 * d20) / den
+    b0 = 1 - b1 - b2
+    N = _unit(b0[:, None] * head.normals[tri[:, 0]] + b1[:, None] * head.normals[tri[:, 1]]
+              + b2[:, None] * head.normals[tri[:, 2]])
+    light = np.full(len(X), p["ambient"], f32)
+    vis = _map_visibility(sc, first, X, N)
+    for L, intensity, v in zip(sc.shade["light_dir"], sc.shade["light_intensity"], vis):
+        light += f32(intensity) * v * np.maximum(np.einsum("ij,j->i", N, L), 0.0).astype(f32)
+    under[mask] = light[:, None] * np.asarray(p["skin_color"], f32)
+    return under, mask
 
 
 # --------------------------------------------------------------------------- public function
@@ -551,7 +561,8 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
         Polylines root first, mm. Their ``widths`` (mm, per point) and ``colors`` (linear
         RGB per strand) are used when set.
     camera : Camera
-        The view; the image is ``camera.height`` x ``camera.width``.
+        The view (its lens distortion included); the image is ``camera.height`` x
+        ``camera.width``.
     head : Mesh, optional
         Rendered Lambert-shaded, occluding the strands behind it and casting shadows.
     hair_color : (r, g, b)
@@ -560,7 +571,7 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
         Standard deviation of the per-strand log brightness (and a quarter of it per
         channel); also scales the jitter of the highlight shift.
     lights : sequence of (dx, dy, dz, intensity)
-        Directions toward each light and their intensities.
+        Directions toward each light (1 to 8 lights) and their intensities.
     light_space : {"camera", "world"}
         Whether light directions are in camera coordinates (x right, y down, z forward;
         every view lit alike, like a studio photograph) or world coordinates.
@@ -591,7 +602,7 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
     seed : int
         Seed of the per-strand variations.
     backend : {"auto", "numpy", "opencl"}
-        Coverage and compositing on OpenCL (default where available) or NumPy.
+        Run the kernels on OpenCL (default where available) or their NumPy twins.
 
     Returns
     -------
@@ -603,13 +614,12 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
     -----
     Paper §7 renders grooms for comparison with the photographs. Shading is Kajiya-Kay
     (diffuse sin(T, L), specular sin(T', H)^e of a tangent T' shifted along the tube's
-    normal, Scheuermann's two highlights), evaluated per vertex and interpolated along each
-    segment. Lights are attenuated by a deep-shadow estimate (optical depth of hair below
-    the first hair the light meets, from a light-space depth map) and by the head's shadow.
+    normal: Scheuermann's two highlights), per vertex, interpolated along each segment.
     Coverage: box-filter overlap of each pixel with the strand band along the segment's
     minor axis, so the integrated coverage equals the projected width exactly; alpha =
     ``opacity`` x coverage. Compositing: segments front to back (sorted by mid-point depth),
-    per pixel C += T a c, T *= (1 - a), depth-tested against the head.
+    per pixel C += T a c, T *= (1 - a), depth-tested against the head. A pixel stops
+    accumulating once its transmittance is below 1/512.
 
     Examples
     --------
@@ -630,17 +640,31 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
                   opacity=opacity, specular=specular, exponents=exponents, shifts=shifts,
                   shadow_density=shadow_density, shadow_cell=shadow_cell, skin_color=skin_color,
                   background=background, seed=seed)
-    prep = _prepare(strands, camera, head, params)
-    use = resolve_backend(backend, "render.strands")
-    rgbt = _composite_opencl(prep) if use == "opencl" else _composite_numpy(prep)
-    return _finish(prep, rgbt)
+    sc = _scene(strands, camera, head, params)
+    if head is not None:
+        raster = rasterize_mesh(head, camera)
+        head_depth = raster.depth
+    else:
+        raster = None
+        head_depth = np.full((sc.height, sc.width), np.inf, f32)
+    if resolve_backend(backend, "render.strands") == "opencl":
+        from ._strands_cl import render_opencl
 
-
-def _finish(prep: _Prepared, rgbt: np.ndarray) -> np.ndarray:
-    H, W = prep.height, prep.width
-    rgbt = rgbt.reshape(H, W, 4)
+        rgbt, first = render_opencl(sc, head_depth)
+    else:
+        first, outer = _filter_maps(sc, *_splat_numpy(sc))
+        geo, color = _shade_numpy(sc, first, outer)
+        tile_start, keys, tiles_x = _bin_numpy(sc, geo)
+        rgbt = _composite_numpy(sc, geo, color, tile_start, keys, tiles_x, head_depth)
+    if head is not None:
+        under, head_mask = _shade_head(sc, raster, head, first, params)
+    else:
+        under = np.empty((sc.height, sc.width, 3), f32)
+        under[:] = np.asarray(background, f32)
+        head_mask = np.zeros((sc.height, sc.width), bool)
+    rgbt = rgbt.reshape(sc.height, sc.width, 4)
     T = rgbt[..., 3:4]
-    img = np.empty((H, W, 4), np.float32)
-    img[..., :3] = rgbt[..., :3] + T * prep.under
-    img[..., 3] = np.where(prep.head_mask, 1.0, 1.0 - T[..., 0])
+    img = np.empty((sc.height, sc.width, 4), f32)
+    img[..., :3] = rgbt[..., :3] + T * under
+    img[..., 3] = np.where(head_mask, f32(1), f32(1) - T[..., 0])
     return img

@@ -1,28 +1,320 @@
-// Strand raster + front-to-back compositing, one work-item (work-group of one) per screen tile.
+// Strand rendering kernels (launched by nodes/render/_strands_cl.py). Each has a NumPy twin in
+// nodes/render/_strands.py that performs the same float32 operations in the same order.
 //
-// Inputs are prepared on the host (nodes/render/_strands.py): per vertex its pixel position,
-// camera depth, projected width in pixels and shaded linear colour; per tile the start
-// vertices of the segments that touch it, in global front-to-back order. Each tile walks
-// its list and, for each segment, the pixels along the segment's major axis (one column or
-// row per integer coordinate, half-open in the segment parameter so joints are covered
-// once) and across it the pixels whose box overlaps the strand's band: coverage is that
-// overlap, so a strand thinner than a pixel leaves exactly its width in "ink". Pixels
-// composite front to back: C += T a c, T *= 1 - a, and a tile stops when all its pixels
-// are opaque (T <= T_MIN). No atomics: the result is deterministic.
+//   splat_shadows     per vertex: first hair depth per light-map cell (atomic min on the
+//                     float bits, order independent) and outermost radius per direction bin
+//   shade_vertices    per vertex: camera projection, projected width, Kajiya-Kay shading
+//   bin_count / bin_fill
+//                     per segment: the screen tiles it touches (counts, then keys
+//                     depth bits << 32 | vertex, in arbitrary order)
+//   sort_tiles        per tile: heapsort of its keys (unique, so the order is deterministic)
+//   composite_tiles   per tile: coverage and front-to-back compositing
 //
-// Must match _composite_numpy in _strands.py operation for operation.
+// Coverage: along the segment's major axis one column (row) per integer coordinate, half
+// open in the segment parameter t so joints are covered once; across it, each pixel's box
+// overlap with the strand band. A strand thinner than a pixel so leaves exactly its width in
+// "ink". Compositing per pixel: C += T a c, T *= 1 - a, skipped once T <= t_min.
 
 #pragma OPENCL FP_CONTRACT OFF
+#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+
+#define MAX_LIGHTS 8
 
 typedef struct {
-    float u, v, z, w;     // pixel position, camera z (mm), projected width (px)
-} vertex_t;
+    float R[9];
+    float t[3];
+    float f, c;
+    int size, offset;   // map side (cells) and offset of the map in the concatenated maps
+} light_cam_t;
+
+static inline float3 xform(__constant const float *R, __constant const float *t, float3 p)
+{
+    return (float3)(R[0] * p.x + R[1] * p.y + R[2] * p.z + t[0],
+                    R[3] * p.x + R[4] * p.y + R[5] * p.z + t[1],
+                    R[6] * p.x + R[7] * p.y + R[8] * p.z + t[2]);
+}
+
+static inline float3 unit3(float3 v)
+{
+    const float n = sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+    const float s = fmax(n, 1e-12f);
+    return (float3)(v.x / s, v.y / s, v.z / s);
+}
+
+static inline float dot3(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+
+// Polynomial log2 / exp2 (errors 2.5e-6 and 3e-9 absolute), inlined and vectorisable where
+// the built-ins are library calls, and bit-identical to their NumPy twins.
+static inline float fast_log2(float x)   // x > 0
+{
+    const int bits = as_int(x);
+    const float e = (float)((bits >> 23) - 127);
+    const float t = as_float((bits & 0x007fffff) | 0x3f800000) - 1.0f;   // mantissa - 1, [0, 1)
+    const float p = ((((( -0.025790711864829063f * t + 0.12146852910518646f) * t - 0.2773372232913971f) * t
+                       + 0.45715612173080444f) * t - 0.7180331945419312f) * t + 1.4425348043441772f) * t;
+    return e + p;
+}
+
+static inline float fast_exp2(float y)
+{
+    y = clamp(y, -126.0f, 126.0f);
+    const float fi = floor(y);
+    const float t = y - fi;
+    const float p = ((((( 0.00021796271903440356f * t + 0.0012414237717166543f) * t + 0.009681276977062225f) * t
+                       + 0.0554824098944664f) * t + 0.24022991955280304f) * t + 0.6931470036506653f) * t + 1.0f;
+    return as_float(as_int(p) + ((int)fi << 23));
+}
+
+static inline float fast_exp(float x) { return fast_exp2(x * 1.44269504f); }
+
+// x^e for x in [0, 1] (0 for x <= 0)
+static inline float lobe(float x, float e) { return x > 0.0f ? fast_exp2(e * fast_log2(x)) : 0.0f; }
+
+// a sine-like wave of period 1 (a triangle wave through a cubic), cheaper than sin
+static inline float wave(float x)
+{
+    const float h = 4.0f * fabs(x - floor(x) - 0.5f) - 1.0f;
+    return h * (1.5f - 0.5f * h * h);
+}
+
+static inline int light_cell(__constant const light_cam_t *L, float3 q)
+{
+    const float u = L->f * q.x / q.z + L->c;
+    const float v = L->f * q.y / q.z + L->c;
+    const int ix = (int)clamp(rint(u), 0.0f, (float)(L->size - 1));
+    const int iy = (int)clamp(rint(v), 0.0f, (float)(L->size - 1));
+    return L->offset + iy * L->size + ix;
+}
+
+// cube-map bin of direction d (any length): the face of its largest component, then an
+// ao_bins x ao_bins grid on that face, as the NumPy twin
+static inline int direction_bin(float3 d, int ao_bins)
+{
+    const float ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
+    int face;
+    float m, a, b;
+    if (ax >= ay && ax >= az) { face = d.x >= 0.0f ? 0 : 1; m = ax; a = d.y; b = d.z; }
+    else if (ay >= az) { face = d.y >= 0.0f ? 2 : 3; m = ay; a = d.x; b = d.z; }
+    else { face = d.z >= 0.0f ? 4 : 5; m = az; a = d.x; b = d.y; }
+    const float s = 0.5f * (float)ao_bins / fmax(m, 1e-20f);
+    const int i = clamp((int)(a * s + 0.5f * (float)ao_bins), 0, ao_bins - 1);
+    const int j = clamp((int)(b * s + 0.5f * (float)ao_bins), 0, ao_bins - 1);
+    return (face * ao_bins + i) * ao_bins + j;
+}
+
+__kernel void splat_shadows(__global const float *P, const int n_vertices,
+                            __constant const light_cam_t *lights, const int n_lights,
+                            __global int *first,            // float bits, init +inf
+                            const float cx, const float cy, const float cz, const int ao_bins,
+                            __global int *outer)            // float bits, init 0
+{
+    // every second vertex (the maps are dilated by one cell afterwards)
+    const int i = 2 * get_global_id(0);
+    if (i >= n_vertices) return;
+    const float3 p = vload3(i, P);
+    for (int l = 0; l < n_lights; ++l) {
+        const float3 q = xform(lights[l].R, lights[l].t, p);
+        atomic_min(&first[light_cell(&lights[l], q)], as_int(q.z));
+    }
+    const float3 d = (float3)(p.x - cx, p.y - cy, p.z - cz);
+    const float r = sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+    atomic_max(&outer[direction_bin(d, ao_bins)], as_int(r));
+}
+
+typedef struct {
+    float R[9];
+    float t[3];
+    float fx, fy, skew, cx, cy;
+    float dist[5];
+    float eye[3];
+    float head_centre[3];
+    float light_dir[3 * MAX_LIGHTS];
+    float light_intensity[MAX_LIGHTS];
+    int n_lights, has_dist, ao_bins, unused;
+    float ambient, ks1, ks2, e1, e2, s1, s2, density, root_width, tip_width, f_mean, head_bias;
+} shade_params_t;
+
+__kernel void shade_vertices(__global const float *P, const int n_vertices,
+                             __global const int *strand_of, __global const int *offsets,
+                             __global const float4 *strand_info,   // albedo rgb, shift jitter
+                             __global const float *strand_phase,
+                             __global const float *widths,         // per vertex mm, or NULL-sized
+                             const int has_widths,
+                             __constant const shade_params_t *sp,
+                             __constant const light_cam_t *lights,
+                             __global const float *first,          // filtered first-hit maps
+                             __global const float *head_maps,      // head depth maps, inf = none
+                             __global const float *outer,          // filtered outer radii
+                             __global float4 *geo, __global float4 *color)
+{
+    // launched with exactly n_vertices work-items and no branches on loads, so that the
+    // work-group loop vectorises
+    const int i = get_global_id(0);
+    const int s = strand_of[i];
+    const int o0 = offsets[s], o1 = offsets[s + 1];
+    const float3 p = vload3(i, P);
+
+    // tangent: mean of the unit directions of the neighbouring segments
+    const float3 nxt = (vload3(min(i + 1, n_vertices - 1), P) - p) * (float)(i + 1 < o1);
+    const float3 prv = (p - vload3(max(i - 1, 0), P)) * (float)(i > o0);
+    const float3 un = unit3(nxt), up = unit3(prv);
+    const float3 T = unit3((float3)(un.x + up.x, un.y + up.y, un.z + up.z));
+
+    // projection through the camera, with OpenCV distortion
+    const float3 xc = xform(sp->R, sp->t, p);
+    float xn = xc.x / xc.z, yn = xc.y / xc.z;
+    if (sp->has_dist) {
+        const float k1 = sp->dist[0], k2 = sp->dist[1], p1 = sp->dist[2], p2 = sp->dist[3], k3 = sp->dist[4];
+        const float r2 = xn * xn + yn * yn;
+        const float radial = 1.0f + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
+        const float xd = xn * radial + 2.0f * p1 * xn * yn + p2 * (r2 + 2.0f * xn * xn);
+        const float yd = yn * radial + p1 * (r2 + 2.0f * yn * yn) + 2.0f * p2 * xn * yn;
+        xn = xd;
+        yn = yd;
+    }
+    const float u = sp->fx * xn + sp->skew * yn + sp->cx;
+    const float v = sp->fy * yn + sp->cy;
+    const float frac = (float)(i - o0) / (float)max(o1 - o0 - 1, 1);
+    const float wmm = has_widths ? widths[i] : sp->root_width * (1.0f + (sp->tip_width - 1.0f) * frac);
+    geo[i] = (float4)(u, v, xc.z, wmm * sp->f_mean / xc.z);
+
+    // shading frame: V toward the eye, N the tube's mean normal (radial from the head
+    // centre, made perpendicular to T), T1 / T2 the shifted tangents of the two highlights
+    const float3 V = unit3((float3)(sp->eye[0] - p.x, sp->eye[1] - p.y, sp->eye[2] - p.z));
+    const float3 rad = (float3)(p.x - sp->head_centre[0], p.y - sp->head_centre[1], p.z - sp->head_centre[2]);
+    const float rt = dot3(rad, T);
+    const float3 N = unit3((float3)(rad.x - rt * T.x, rad.y - rt * T.y, rad.z - rt * T.z));
+    const float4 info = strand_info[s];
+    const float3 albedo = (float3)(info.x, info.y, info.z);
+    const float wobble = 0.04f * wave(3.0f * frac + strand_phase[s]);
+    const float sh1 = sp->s1 + info.w + wobble, sh2 = sp->s2 + info.w + wobble;
+    const float3 T1 = unit3((float3)(T.x + sh1 * N.x, T.y + sh1 * N.y, T.z + sh1 * N.z));
+    const float3 T2 = unit3((float3)(T.x + sh2 * N.x, T.y + sh2 * N.y, T.z + sh2 * N.z));
+
+    // ambient, occluded by the hair outside this vertex (radially from the head centre)
+    const float r = sqrt(rad.x * rad.x + rad.y * rad.y + rad.z * rad.z);
+    const float occl = fast_exp(-sp->density * (outer[direction_bin(rad, sp->ao_bins)] - r));
+    const float amb = sp->ambient * occl;
+    float3 rgb = (float3)(amb * albedo.x, amb * albedo.y, amb * albedo.z);
+
+    // N_LIGHTS is a build option, so that the loop unrolls
+    for (int l = 0; l < N_LIGHTS; ++l) {
+        const float3 L = (float3)(sp->light_dir[3 * l], sp->light_dir[3 * l + 1], sp->light_dir[3 * l + 2]);
+        const float3 q = xform(lights[l].R, lights[l].t, p);
+        const int cell = light_cell(&lights[l], q);
+        float vis = 1.0f;
+        const float f0 = first[cell];
+        if (isfinite(f0)) vis = fast_exp(-sp->density * fmax(q.z - f0, 0.0f));
+        const float hd = head_maps[cell];
+        if (isfinite(hd)) vis = vis * clamp(1.0f - (q.z - hd - sp->head_bias) / 2.0f, 0.0f, 1.0f);
+        vis = vis * sp->light_intensity[l];
+        const float TL = dot3(T, L);
+        const float diffuse = sqrt(fmax(1.0f - TL * TL, 0.0f));
+        const float3 H = unit3((float3)(L.x + V.x, L.y + V.y, L.z + V.z));
+        const float c1 = dot3(T1, H), c2 = dot3(T2, H);
+        // sin^e = (1 - cos^2)^(e / 2)
+        const float spec1 = lobe(1.0f - c1 * c1, 0.5f * sp->e1);
+        const float spec2 = lobe(1.0f - c2 * c2, 0.5f * sp->e2);
+        const float facing = clamp(0.5f + 0.5f * dot3(N, L), 0.0f, 1.0f);
+        const float kd = diffuse * (0.5f + 0.5f * facing);
+        const float w1 = sp->ks1 * spec1 * facing;
+        const float w2 = sp->ks2 * spec2 * facing;
+        rgb.x += vis * (albedo.x * kd + w1 + w2 * albedo.x);
+        rgb.y += vis * (albedo.y * kd + w1 + w2 * albedo.y);
+        rgb.z += vis * (albedo.z * kd + w1 + w2 * albedo.z);
+    }
+    color[i] = (float4)(rgb, 0.0f);
+}
+
+// The tile range of segment (i, i + 1), or 0 when the segment is not drawn.
+static inline int segment_tiles(__global const float4 *geo, __global const int *strand_of, int i,
+                                int tiles_x, int tiles_y, int tile_size, float near,
+                                int *tx0, int *ty0, int *tx1, int *ty1)
+{
+    if (strand_of[i + 1] != strand_of[i]) return 0;   // i is a tip
+    const float4 a = geo[i], b = geo[i + 1];
+    if (!(a.z > near && b.z > near)) return 0;
+    if (!(isfinite(a.x) && isfinite(a.y) && isfinite(b.x) && isfinite(b.y))) return 0;
+    const float margin = 0.75f * fmax(a.w, b.w) + 1.0f;
+    const float ts = (float)tile_size;
+    const float fx0 = floor((fmin(a.x, b.x) - margin) / ts), fx1 = floor((fmax(a.x, b.x) + margin) / ts);
+    const float fy0 = floor((fmin(a.y, b.y) - margin) / ts), fy1 = floor((fmax(a.y, b.y) + margin) / ts);
+    if (fx1 < 0.0f || fy1 < 0.0f || fx0 >= (float)tiles_x || fy0 >= (float)tiles_y) return 0;
+    *tx0 = (int)fmax(fx0, 0.0f);
+    *ty0 = (int)fmax(fy0, 0.0f);
+    *tx1 = (int)fmin(fx1, (float)(tiles_x - 1));
+    *ty1 = (int)fmin(fy1, (float)(tiles_y - 1));
+    return 1;
+}
+
+__kernel void bin_count(__global const float4 *geo, __global const int *strand_of, const int n_segments,
+                        const int tiles_x, const int tiles_y, const int tile_size, const float near,
+                        __global int *counts)
+{
+    const int i = get_global_id(0);
+    if (i >= n_segments) return;
+    int tx0, ty0, tx1, ty1;
+    if (!segment_tiles(geo, strand_of, i, tiles_x, tiles_y, tile_size, near, &tx0, &ty0, &tx1, &ty1)) return;
+    for (int ty = ty0; ty <= ty1; ++ty)
+        for (int tx = tx0; tx <= tx1; ++tx)
+            atomic_inc(&counts[ty * tiles_x + tx]);
+}
+
+__kernel void bin_fill(__global const float4 *geo, __global const int *strand_of, const int n_segments,
+                       const int tiles_x, const int tiles_y, const int tile_size, const float near,
+                       __global int *cursor, __global ulong *keys)
+{
+    const int i = get_global_id(0);
+    if (i >= n_segments) return;
+    int tx0, ty0, tx1, ty1;
+    if (!segment_tiles(geo, strand_of, i, tiles_x, tiles_y, tile_size, near, &tx0, &ty0, &tx1, &ty1)) return;
+    const float mid = 0.5f * (geo[i].z + geo[i + 1].z);
+    const ulong key = ((ulong)as_uint(mid) << 32) | (ulong)(uint)i;
+    for (int ty = ty0; ty <= ty1; ++ty)
+        for (int tx = tx0; tx <= tx1; ++tx)
+            keys[atomic_inc(&cursor[ty * tiles_x + tx])] = key;
+}
+
+__kernel void sort_tiles(__global const int *tile_start, __global ulong *keys)
+{
+    const int tile = get_global_id(0);
+    __global ulong *a = keys + tile_start[tile];
+    const int n = tile_start[tile + 1] - tile_start[tile];
+    // heapsort, ascending
+    for (int start = n / 2 - 1; start >= 0; --start) {
+        int root = start;
+        const ulong v = a[root];
+        for (;;) {
+            int child = 2 * root + 1;
+            if (child >= n) break;
+            if (child + 1 < n && a[child + 1] > a[child]) ++child;
+            if (a[child] <= v) break;
+            a[root] = a[child];
+            root = child;
+        }
+        a[root] = v;
+    }
+    for (int end = n - 1; end > 0; --end) {
+        const ulong v = a[end];
+        a[end] = a[0];
+        int root = 0;
+        for (;;) {
+            int child = 2 * root + 1;
+            if (child >= end) break;
+            if (child + 1 < end && a[child + 1] > a[child]) ++child;
+            if (a[child] <= v) break;
+            a[root] = a[child];
+            root = child;
+        }
+        a[root] = v;
+    }
+}
 
 __kernel void composite_tiles(
     __global const float4 *geo,        // per vertex (u, v, z, width_px)
     __global const float4 *color,      // per vertex (r, g, b, unused), linear
-    __global const int *tile_start,    // ntiles + 1 offsets into items
-    __global const int *items,         // segment start vertices, front to back per tile
+    __global const int *tile_start,    // ntiles + 1 offsets into keys
+    __global const ulong *keys,        // per tile, ascending: depth bits << 32 | start vertex
     __global const float *head_depth,  // H x W camera z of the head, INFINITY where none
     __global float4 *out,              // H x W (r, g, b, T)
     const int width, const int height, const int tiles_x, const int tile_size,
@@ -41,45 +333,50 @@ __kernel void composite_tiles(
 
     const int end = tile_start[tile + 1];
     for (int k = tile_start[tile]; k < end && live > 0; ++k) {
-        const int i = items[k];
+        const int i = (int)(uint)(keys[k] & 0xffffffffUL);
         const float4 ga = geo[i], gb = geo[i + 1];
-        const float4 ca = color[i], cb = color[i + 1];
         const float dx = gb.x - ga.x, dy = gb.y - ga.y;
         const int xmajor = fabs(dx) >= fabs(dy);
         // along the major axis a, across it b
         const float a0 = xmajor ? ga.x : ga.y, da = xmajor ? dx : dy;
         const float b0 = xmajor ? ga.y : ga.x, db = xmajor ? dy : dx;
         if (da == 0.0f) continue;
+        const float4 ca = color[i], cb = color[i + 1];
         const float stretch = sqrt(dx * dx + dy * dy) / fabs(da);
         const int alo = xmajor ? x0 : y0, ahi = xmajor ? x1 : y1;  // tile range on a (exclusive hi)
         const int blo = xmajor ? y0 : x0, bhi = xmajor ? y1 : x1;
-        const int as = max((int)ceil(fmin(a0, a0 + da)), alo);
-        const int ae = min((int)floor(fmax(a0, a0 + da)), ahi - 1);
+        const int as = (int)fmax(ceil(fmin(a0, a0 + da)), (float)alo);
+        const int ae = (int)fmin(floor(fmax(a0, a0 + da)), (float)(ahi - 1));
         for (int a = as; a <= ae; ++a) {
             const float t = ((float)a - a0) / da;
             if (!(t >= 0.0f && t < 1.0f)) continue;
             const float bc = b0 + t * db;
             const float wpx = ga.w + t * (gb.w - ga.w);
             const float hw = 0.5f * wpx * stretch;      // half band width across the major axis
+            const int bs = (int)fmax(ceil(bc - hw - 0.5f), (float)blo);
+            const int be = (int)fmin(floor(bc + hw + 0.5f), (float)(bhi - 1));
+            if (bs > be) continue;
             const float z = ga.z + t * (gb.z - ga.z);
-            const int bs = max((int)ceil(bc - hw - 0.5f), blo);
-            const int be = min((int)floor(bc + hw + 0.5f), bhi - 1);
+            const float cr = ca.x + t * (cb.x - ca.x);
+            const float cg = ca.y + t * (cb.y - ca.y);
+            const float cbl = ca.z + t * (cb.z - ca.z);
+            const float wide = profile * clamp(wpx - 1.0f, 0.0f, 1.0f);
             for (int b = bs; b <= be; ++b) {
-                const float cov = fmin((float)b + 0.5f, bc + hw) - fmax((float)b - 0.5f, bc - hw);
-                if (!(cov > 0.0f)) continue;
                 const int x = xmajor ? a : b, y = xmajor ? b : a;
                 const int p = y * width + x;
                 float4 o = out[p];
                 if (o.w <= t_min) continue;
+                const float cov = fmin((float)b + 0.5f, bc + hw) - fmax((float)b - 0.5f, bc - hw);
+                if (!(cov > 0.0f)) continue;
                 if (z > head_depth[p] + depth_bias) continue;
                 const float alpha = opacity * fmin(cov, 1.0f);
-                // tube profile: wide strands darken toward their silhouette
+                // tube profile: strands wider than a pixel darken toward their silhouette
                 const float s = ((float)b - bc) / fmax(hw, 0.5f);
-                const float shade = 1.0f - profile * clamp(wpx - 1.0f, 0.0f, 1.0f) * fmin(s * s, 1.0f);
+                const float shade = 1.0f - wide * fmin(s * s, 1.0f);
                 const float wt = o.w * alpha * shade;
-                o.x += wt * (ca.x + t * (cb.x - ca.x));
-                o.y += wt * (ca.y + t * (cb.y - ca.y));
-                o.z += wt * (ca.z + t * (cb.z - ca.z));
+                o.x += wt * cr;
+                o.y += wt * cg;
+                o.z += wt * cbl;
                 o.w *= 1.0f - alpha;
                 if (o.w <= t_min) --live;
                 out[p] = o;

@@ -1,0 +1,197 @@
+"""Launches the kernels of ``strands.cl`` (imported only when the OpenCL backend runs)."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from hairgraph.nodes import _opencl
+
+from . import _strands as S
+
+_LIGHT_CAM = np.dtype([("R", "<f4", 9), ("t", "<f4", 3), ("f", "<f4"), ("c", "<f4"), ("size", "<i4"),
+                       ("offset", "<i4")])
+_SHADE = np.dtype([("R", "<f4", 9), ("t", "<f4", 3), ("fx", "<f4"), ("fy", "<f4"), ("skew", "<f4"),
+                   ("cx", "<f4"), ("cy", "<f4"), ("dist", "<f4", 5), ("eye", "<f4", 3),
+                   ("head_centre", "<f4", 3), ("light_dir", "<f4", 3 * S.MAX_LIGHTS),
+                   ("light_intensity", "<f4", S.MAX_LIGHTS), ("n_lights", "<i4"), ("has_dist", "<i4"),
+                   ("ao_bins", "<i4"), ("unused", "<i4"), ("ambient", "<f4"), ("ks1", "<f4"), ("ks2", "<f4"),
+                   ("e1", "<f4"), ("e2", "<f4"), ("s1", "<f4"), ("s2", "<f4"), ("density", "<f4"),
+                   ("root_width", "<f4"), ("tip_width", "<f4"), ("f_mean", "<f4"), ("head_bias", "<f4")])
+
+
+def _program(n_lights: int):
+    src = pathlib.Path(__file__).with_name("strands.cl").read_text()
+    return _opencl.build_program(src, (f"-DN_LIGHTS={int(n_lights)}",))
+
+
+def _light_cams(sc: S._Scene) -> np.ndarray:
+    rec = np.zeros(len(sc.light_cams), _LIGHT_CAM)
+    for k, (cam, off) in enumerate(zip(sc.light_cams, sc.map_offsets)):
+        rec[k]["R"] = cam.R.ravel()
+        rec[k]["t"] = cam.t
+        rec[k]["f"] = cam.K[0, 0]
+        rec[k]["c"] = cam.K[0, 2]
+        rec[k]["size"] = cam.width
+        rec[k]["offset"] = off
+    return rec
+
+
+def _shade_params(sc: S._Scene) -> np.ndarray:
+    sp = sc.shade
+    rec = np.zeros(1, _SHADE)
+    r = rec[0]
+    for name in _SHADE.names:
+        if name == "light_dir":
+            d = np.zeros(3 * S.MAX_LIGHTS)
+            d[:3 * sp["n_lights"]] = np.asarray(sp["light_dir"]).ravel()
+            r[name] = d
+        elif name == "light_intensity":
+            d = np.zeros(S.MAX_LIGHTS)
+            d[:sp["n_lights"]] = sp["light_intensity"]
+            r[name] = d
+        else:
+            r[name] = np.asarray(sp[name]).ravel() if np.ndim(sp[name]) else sp[name]
+    return rec
+
+
+def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """All four stages on the OpenCL device. Returns (H * W, 4) float32 (r, g, b, T) and
+    the filtered first-hit shadow maps (for shading the head on the host). ``timings``, when
+    given, receives the wall time of each stage (s), waiting for the device after each."""
+    import time
+
+    import pyopencl as cl
+
+    clock = [time.perf_counter()]
+
+    def stage(name):
+        if timings is not None:
+            queue.finish()
+            now = time.perf_counter()
+            timings[name] = timings.get(name, 0.0) + now - clock[0]
+            clock[0] = now
+
+    queue = _opencl.get_queue()
+    ctx = queue.context
+    prog = _program(len(sc.light_cams))
+    mf = cl.mem_flags
+
+    def ro(a):
+        a = np.ascontiguousarray(a)
+        if a.nbytes == 0:
+            a = np.zeros(1, a.dtype)
+        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+
+    def rw(a):
+        a = np.ascontiguousarray(a)
+        if a.nbytes == 0:
+            a = np.zeros(1, a.dtype)
+        return cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=a)
+
+    V = len(sc.P)
+    W, H = sc.width, sc.height
+    if V == 0:
+        out = np.zeros((W * H, 4), np.float32)
+        out[:, 3] = 1.0
+        return out, np.full(sc.map_offsets[-1], np.inf, np.float32)
+    n_v = np.int32(V)
+    gsize = (max(V, 1),)
+    P = ro(sc.P.ravel())
+    lights = ro(_light_cams(sc))
+    n_lights = np.int32(len(sc.light_cams))
+
+    # 1. shadow maps
+    first = np.full(sc.map_offsets[-1], np.inf, np.float32)
+    outer = np.zeros(6 * S.AO_BINS * S.AO_BINS, np.float32)
+    first_buf, outer_buf = rw(first.view(np.int32)), rw(outer.view(np.int32))
+    c = sc.head_centre.astype(np.float32)
+    cl.Kernel(prog, "splat_shadows")(queue, ((V + 1) // 2 or 1,), None, P, n_v, lights, n_lights, first_buf,
+                                     c[0], c[1], c[2], np.int32(S.AO_BINS), outer_buf)
+    cl.enqueue_copy(queue, first.view(np.int32), first_buf)
+    cl.enqueue_copy(queue, outer.view(np.int32), outer_buf)
+    first, outer = S._filter_maps(sc, first, outer)
+    stage("shadow maps")
+
+    # 2. vertices
+    geo_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
+    color_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
+    cl.enqueue_fill_buffer(queue, geo_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
+    cl.enqueue_fill_buffer(queue, color_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
+    strand_of = ro(sc.strand_of)
+    has_widths = sc.widths is not None
+    cl.Kernel(prog, "shade_vertices")(
+        queue, gsize, None, P, n_v, strand_of, ro(sc.offsets), ro(sc.strand_info), ro(sc.strand_phase),
+        ro(sc.widths if has_widths else np.zeros(1, np.float32)), np.int32(has_widths), ro(_shade_params(sc)),
+        lights, ro(first), ro(sc.head_maps), ro(outer), geo_buf, color_buf)
+    stage("vertices")
+
+    # 3. binning
+    tiles_x, tiles_y = -(-W // S.TILE), -(-H // S.TILE)
+    ntiles = tiles_x * tiles_y
+    counts = np.zeros(ntiles, np.int32)
+    counts_buf = rw(counts)
+    bin_args = (geo_buf, strand_of, n_v, np.int32(tiles_x), np.int32(tiles_y), np.int32(S.TILE),
+                np.float32(S.NEAR))
+    cl.Kernel(prog, "bin_count")(queue, gsize, None, *bin_args, counts_buf)
+    cl.enqueue_copy(queue, counts, counts_buf)
+    tile_start = np.zeros(ntiles + 1, np.int64)
+    tile_start[1:] = np.cumsum(counts)
+    if tile_start[-1] >= 2**31:
+        raise ValueError("render: more than 2^31 segment-tile pairs; split the groom")
+    tile_start = tile_start.astype(np.int32)
+    keys_buf = cl.Buffer(ctx, mf.READ_WRITE, max(int(tile_start[-1]), 1) * 8)
+    cl.Kernel(prog, "bin_fill")(queue, gsize, None, *bin_args, rw(tile_start[:-1]), keys_buf)
+    start_buf = ro(tile_start)
+    stage("binning")
+    cl.Kernel(prog, "sort_tiles")(queue, (ntiles,), (1,), start_buf, keys_buf)
+    stage("sorting")
+
+    # 4. compositing
+    out = np.empty((W * H, 4), np.float32)
+    out_buf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
+    cl.Kernel(prog, "composite_tiles")(
+        queue, (ntiles,), (1,), geo_buf, color_buf, start_buf, keys_buf, ro(head_depth.astype(np.float32)),
+        out_buf, np.int32(W), np.int32(H), np.int32(tiles_x), np.int32(S.TILE), np.float32(sc.opacity),
+        np.float32(S.DEPTH_BIAS), np.float32(S.PROFILE), np.float32(S.T_MIN))
+    cl.enqueue_copy(queue, out, out_buf)
+    queue.finish()
+    stage("compositing")
+    return out, first
+
+
+def stages_opencl(sc: S._Scene, first: np.ndarray, outer: np.ndarray):
+    """The vertex stage alone on OpenCL, from given (filtered) maps: geo and color
+    (V + 1, 4). For comparing each kernel with its NumPy twin."""
+    import pyopencl as cl
+
+    queue = _opencl.get_queue()
+    ctx = queue.context
+    prog = _program(len(sc.light_cams))
+    mf = cl.mem_flags
+
+    def ro(a):
+        a = np.ascontiguousarray(a)
+        if a.nbytes == 0:
+            a = np.zeros(1, a.dtype)
+        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+
+    V = len(sc.P)
+    geo = np.zeros((V + 1, 4), np.float32)
+    color = np.zeros((V + 1, 4), np.float32)
+    if V == 0:
+        return geo, color
+    geo_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=geo)
+    color_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=color)
+    has_widths = sc.widths is not None
+    cl.Kernel(prog, "shade_vertices")(
+        queue, (V,), None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of), ro(sc.offsets),
+        ro(sc.strand_info), ro(sc.strand_phase), ro(sc.widths if has_widths else np.zeros(1, np.float32)),
+        np.int32(has_widths), ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(sc.head_maps),
+        ro(outer), geo_buf, color_buf)
+    cl.enqueue_copy(queue, geo, geo_buf)
+    cl.enqueue_copy(queue, color, color_buf)
+    queue.finish()
+    return geo, color
