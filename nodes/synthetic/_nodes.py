@@ -158,6 +158,7 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
             sensor_noise: Annotated[float, Range(0.0, 0.2)] = 0.01,
             hair_width: Annotated[float, Range(0.005, 2.0)] = 0.2,
             shadow_density: Annotated[float, Range(0.0, 10.0)] = 0.3,
+            folder: str = "capture",
             seed: int = 0,
             backend: Literal["auto", "numpy", "opencl"] = "auto",
             ctx: Context) -> SyntheticCaptureOutputs:
@@ -189,6 +190,8 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
         several real hairs, so it is wider than a single hair.
     shadow_density : float
         Optical density of hair per mm for self-shadowing (``render.strands``).
+    folder : str
+        Folder (relative) the capture's files are named under in ``files``; "" for none.
     seed : int
         Seed of all noise.
     backend : {"auto", "numpy", "opencl"}
@@ -201,7 +204,8 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
         masks from the render's coverage, visible 2D landmarks; the head, the shell or
         traces, scalp boundary, parting stroke, 3D landmarks) and ``files``: the capture
         folder per contracts.md (``capture.json``, images, masks, meshes) plus the ground
-        truth as USD under ``truth/`` (``truth/groom.usda`` with its ``layers/``).
+        truth as USD under ``truth/`` (``truth/groom.usda`` with its ``layers/``), all
+        under ``folder``.
 
     Notes
     -----
@@ -228,5 +232,7 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
                                hair_width=hair_width, render_params={"shadow_density": shadow_density},
                                seed=seed, backend=backend,
                                progress=lambda done, total, msg: ctx.progress(done, total, msg))
+    prefix = folder.strip("/") + "/" if folder.strip("/") else ""
     files = capture_files(cap).merged([Files.from_mapping(truth)])
+    files = Files.from_mapping({prefix + name: blob for name, blob in files.items()})
     return SyntheticCaptureOutputs(cap, files)

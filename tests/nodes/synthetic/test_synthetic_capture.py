@@ -15,7 +15,7 @@ VIEWS = ["front", "left", "right", "back", "top"]
 @pytest.fixture(scope="module")
 def shot(synthetic_head, small_groom):
     return capture(synthetic_head, small_groom.strands, small_groom.parting, width=648, height=486,
-                   backend="numpy")
+                   folder="", backend="numpy")
 
 
 @pytest.fixture(scope="module")
@@ -133,4 +133,4 @@ def test_traces_and_noise(synthetic_head, small_groom, shot):
     moved = [np.degrees(np.arccos(np.clip((np.trace(a.camera.R @ b.camera.R.T) - 1) / 2, -1, 1)))
              for a, b in zip(cap.views, shot.capture.views)]
     assert 0.05 < np.mean(moved) < 2.0
-    assert "traces.json" in out.files.names
+    assert "capture/traces.json" in out.files.names and "capture/truth/groom.usda" in out.files.names
