@@ -78,12 +78,14 @@ def test_node_rebuilds_from_the_capture_traces(cap):
 
 def test_node_returns_the_capture_shell_when_there_is_one(cap):
     truth, _ = cap
-    # the same triangles as separate corners: cleaning welds them back
-    soup = truth.vertices[truth.faces[:5000]].reshape(-1, 3)
+    # the crown of the cap as separate, inward-wound triangles: cleaning welds them back
+    # and turns them outward
+    soup = truth.vertices[truth.faces[:5000, ::-1]].reshape(-1, 3)
     given = mesh_from_arrays(soup, np.arange(len(soup)).reshape(-1, 3))
     shell = from_traces(capture_with(small_head(), shell=given))
     assert len(shell.faces) == 5000
     assert len(shell.vertices) == len(np.unique(truth.faces[:5000]))
+    assert_outward(shell)
 
 
 def test_bad_traces_are_clear_errors():
