@@ -5,8 +5,9 @@ Nodes: ``flow.orient_strokes`` (strokes run away from the parting, §4.2),
 (eq 6 on the shell-surface voxels) and ``flow.propagate_inward`` (every hair voxel).
 """
 
+from ._orient import orient_strokes
 from ._lift import lift_to_shell, lift_view, stroke_directions, surface_normals
 from ._voxels import propagate_inward, surface_voxels
 
-__all__ = ["lift_to_shell", "surface_voxels", "propagate_inward", "lift_view", "stroke_directions",
+__all__ = ["orient_strokes", "lift_to_shell", "surface_voxels", "propagate_inward", "lift_view", "stroke_directions",
            "surface_normals"]

@@ -12,32 +12,14 @@ from hairgraph.nodes.types import Camera, Capture, FlowSamples, Mesh, Strokes2D
 __all__ = ["lift_to_shell", "lift_view", "stroke_directions", "surface_normals"]
 
 
-def surface_normals(mesh: Mesh, face: np.ndarray, position: np.ndarray, face_normals: np.ndarray | None = None
-                    ) -> np.ndarray:
-    """Smooth unit normals (..., 3) at surface points: the mesh's vertex normals interpolated
-    barycentrically in the face each point lies on (zero where ``face`` is -1). Faces whose
-    vertex normals disagree with the winding fall back to the face normal."""
-    fn = mesh.face_normals() if face_normals is None else face_normals
+def surface_normals(mesh: Mesh, face: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """Smooth unit normals (..., 3) at surface points of ``mesh`` (vertex normals interpolated
+    in the face each point lies on; zero where ``face`` is -1)."""
+    from hairgraph.nodes.follicles import interpolate_normals
+
     out = np.zeros(face.shape + (3,))
     hit = face >= 0
-    f = face[hit]
-    p = position[hit].astype(np.float64)
-    tri = mesh.vertices[mesh.faces[f]]
-    v0, v1, v2 = tri[:, 0], tri[:, 1], tri[:, 2]
-    e1, e2, q = v1 - v0, v2 - v0, p - v0
-    d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
-    q1, q2 = (q * e1).sum(1), (q * e2).sum(1)
-    den = np.where(np.abs(d11 * d22 - d12 * d12) > 1e-300, d11 * d22 - d12 * d12, 1.0)
-    b1 = np.clip((d22 * q1 - d12 * q2) / den, 0, 1)
-    b2 = np.clip((d11 * q2 - d12 * q1) / den, 0, 1)
-    b0 = np.clip(1 - b1 - b2, 0, 1)
-    vn = mesh.normals[mesh.faces[f]]
-    n = b0[:, None] * vn[:, 0] + b1[:, None] * vn[:, 1] + b2[:, None] * vn[:, 2]
-    ln = np.linalg.norm(n, axis=1)
-    bad = ~np.isfinite(ln) | (ln < 1e-9) | ((n * fn[f]).sum(1) <= 0)
-    n[~bad] /= ln[~bad, None]
-    n[bad] = fn[f][bad]
-    out[hit] = n
+    out[hit] = interpolate_normals(mesh, face[hit], position[hit].astype(np.float64))
     return out
 
 
@@ -155,7 +137,6 @@ def lift_to_shell(strokes: Strokes2D, capture: Capture, shell: Mesh, *,
         raise NodeError("strokes are not oriented root to tip: run flow.orient_strokes first", input="strokes")
     names = {v.name: v for v in capture.views}
     mid, d2, stroke = stroke_directions(strokes, window=window)
-    face_normals = shell.face_normals()
     out_p, out_d, out_w = [], [], []
     weights = np.asarray(strokes.weights, np.float64)
     for vi, name in enumerate(strokes.views):
@@ -166,7 +147,7 @@ def lift_to_shell(strokes: Strokes2D, capture: Capture, shell: Mesh, *,
             raise NodeError(f"strokes name view {name!r}, which the capture does not have", input="strokes")
         cam = names[name].camera
         raster = rasterize_mesh(shell, cam)
-        normal = surface_normals(shell, raster.face, raster.position, face_normals)
+        normal = surface_normals(shell, raster.face, raster.position)
         p, d, cos, kept = lift_view(cam, raster.position, normal, mid[sel], d2[sel], min_cos=min_cos)
         out_p.append(p)
         out_d.append(d)

@@ -6,7 +6,7 @@ Nodes: ``follicles.parting``, ``follicles.hcp``, ``follicles.layers``.
 
 from ._layers import assign_layers, distance_to_polyline, hair_thickness, layer_count
 from ._nodes import hcp, layers, lift_stroke, parting
-from ._surface import closest_points
+from ._surface import interpolate_normals
 
 __all__ = ["parting", "hcp", "layers", "assign_layers", "hair_thickness", "layer_count", "distance_to_polyline",
-           "lift_stroke", "closest_points"]
+           "lift_stroke", "interpolate_normals"]

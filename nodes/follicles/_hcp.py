@@ -7,7 +7,7 @@ import numpy as np
 from hairgraph import NodeError
 from hairgraph.nodes.types import Follicles, SurfaceRegion
 
-from ._surface import closest_points, interpolate_normals
+from ._surface import interpolate_normals
 
 __all__ = ["hcp_lattice", "hcp_points", "region_area"]
 
@@ -55,9 +55,11 @@ def hcp_points(region: SurfaceRegion, spacing: float) -> tuple[np.ndarray, np.nd
     near = lattice[np.isfinite(dist)]
     if len(near) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))
-    q, face, bary, d = closest_points(mesh, near)
+    from hairgraph.nodes.scalp import closest_points
+
+    q, face, d = closest_points(mesh, near)
     keep = (d <= touch) & inside[face]
-    return q[keep], interpolate_normals(mesh, face[keep], bary[keep])
+    return q[keep], interpolate_normals(mesh, face[keep], q[keep])
 
 
 def _surface_samples(tri: np.ndarray, step: float) -> np.ndarray:

@@ -7,9 +7,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 from hairgraph import NodeError
-from hairgraph.nodes.follicles import assign_layers, closest_points, hcp, layers, parting
+from hairgraph.nodes.follicles import assign_layers, hcp, layers, parting
 from hairgraph.nodes.follicles._hcp import hcp_lattice, region_area
-from hairgraph.nodes.follicles._surface import closest_on_triangles
+from hairgraph.nodes.scalp import closest_points
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, VOXEL_SCALP, Capture, Follicles, Image, Polyline3D, View, VoxelGrid
 
 
@@ -38,7 +38,7 @@ def test_hcp_spacing_within_5_percent(packed, head):
 
 
 def test_hcp_follicles_on_the_surface_inside_the_region(packed, head):
-    q, face, _, dist = closest_points(head.mesh, packed.positions)
+    q, face, dist = closest_points(head.mesh, packed.positions)
     assert dist.max() < 0.5
     assert head.region.faces[face].all()
     r = np.linalg.norm(packed.positions, axis=1)
@@ -62,7 +62,7 @@ def test_hcp_covers_the_region(packed, head):
 def test_hcp_by_count(head):
     f = hcp(head.region, count=2000)
     assert len(f) == 2000
-    _, face, _, dist = closest_points(head.mesh, f.positions)
+    _, face, dist = closest_points(head.mesh, f.positions)
     assert dist.max() < 0.5 and head.region.faces[face].all()
     d, _ = cKDTree(f.positions).query(f.positions, k=2)
     assert d[:, 1].min() > 0.55 * _hex_spacing(head.region, 2000)
@@ -135,18 +135,6 @@ def test_parting_lifted_onto_the_head(head):
         parting(dataclasses.replace(cap, parting_view="front"), head.mesh)
     with pytest.raises(NodeError):
         parting(dataclasses.replace(cap, parting_stroke=np.array([[1.0, 1.0], [3.0, 1.0]])), head.mesh)
-
-
-def test_closest_points_match_brute_force(head):
-    rng = np.random.default_rng(0)
-    pts = rng.uniform(-100, 100, (300, 3))
-    q, face, bary, d = closest_points(head.mesh, pts)
-    tri = head.mesh.vertices[head.mesh.faces]
-    for i in range(0, 300, 30):
-        qq, _ = closest_on_triangles(np.repeat(pts[i:i + 1], len(tri), 0), tri[:, 0], tri[:, 1], tri[:, 2])
-        assert abs(np.linalg.norm(qq - pts[i], axis=1).min() - d[i]) < 1e-9
-    np.testing.assert_allclose(np.abs(np.linalg.norm(pts, axis=1) - head.radius), d, atol=0.2)
-    np.testing.assert_allclose(bary.sum(axis=1), 1.0)
 
 
 def test_bad_inputs(head, packed):
