@@ -16,9 +16,9 @@ float32 arithmetic in the same order; :mod:`._strands_cl` launches the kernels):
    square screen tiles its box touches, keyed ``mid-depth bits << 32 | start vertex``; each
    tile's keys are sorted (unique keys: a deterministic front-to-back order).
 4. **Compositing** (``composite_tiles``, one work-group per tile): each segment deposits,
-   on the pixels along its major axis, the overlap of each pixel's box with the strand's
-   band (so a strand of projected width w < 1 px leaves exactly w of "ink" per pixel of
-   length: fainter, never gone), depth-tested against the head, composited front to back
+   on the pixels along its major axis, its band across that axis filtered by a one-pixel
+   tent (so a strand of projected width w < 1 px leaves exactly w of "ink" per pixel of
+   length, centred where it projects: fainter, never gone), depth-tested against the head, composited front to back
    per pixel (C += T a c, T *= 1 - a) until the pixel is opaque.
 
 Occlusion between strands is resolved per segment: segments composite in front-to-back
@@ -381,7 +381,7 @@ def _bin_numpy(sc: _Scene, geo: np.ndarray) -> tuple[np.ndarray, np.ndarray, int
     a, b = geo[i], geo[i + 1]
     ok = (sc.strand_of[i + 1] == sc.strand_of[i]) & (a[:, 2] > f32(NEAR)) & (b[:, 2] > f32(NEAR))
     ok &= np.isfinite(a[:, 0]) & np.isfinite(a[:, 1]) & np.isfinite(b[:, 0]) & np.isfinite(b[:, 1])
-    margin = f32(0.75) * np.fmax(a[:, 3], b[:, 3]) + f32(1)
+    margin = f32(0.75) * np.fmax(a[:, 3], b[:, 3]) + f32(1.5)
     ts = f32(TILE)
     with np.errstate(invalid="ignore"):
         fx0 = np.floor((np.fmin(a[:, 0], b[:, 0]) - margin) / ts)
@@ -404,6 +404,12 @@ def _bin_numpy(sc: _Scene, geo: np.ndarray) -> tuple[np.ndarray, np.ndarray, int
     tile_start = np.zeros(ntiles + 1, np.int64)
     tile_start[1:] = np.cumsum(np.bincount(tile, minlength=ntiles))
     return tile_start.astype(np.int32), keys[order], tiles_x
+
+
+def _tent_cdf(x):
+    """The kernel's ``tent_cdf``: the integral of max(0, 1 - |x|) up to x."""
+    a = np.clip(x, f32(-1), f32(1))
+    return np.where(a < 0, f32(0.5) * (a + f32(1)) * (a + f32(1)), f32(1) - f32(0.5) * (f32(1) - a) * (f32(1) - a))
 
 
 def _composite_numpy(sc: _Scene, geo, color, tile_start, keys, tiles_x, head_depth) -> np.ndarray:
@@ -444,8 +450,8 @@ def _composite_numpy(sc: _Scene, geo, color, tile_start, keys, tiles_x, head_dep
     bc = b0[it] + t * db[it]
     wpx = ga[it, 3] + t * (gb[it, 3] - ga[it, 3])
     hw = f32(0.5) * wpx * stretch[it]
-    bs = np.fmax(np.ceil(bc - hw - f32(0.5)), blo[it].astype(f32)).astype(np.int64)
-    be = np.fmin(np.floor(bc + hw + f32(0.5)), (bhi[it] - 1).astype(f32)).astype(np.int64)
+    bs = np.fmax(np.ceil(bc - hw - f32(1)), blo[it].astype(f32)).astype(np.int64)
+    be = np.fmin(np.floor(bc + hw + f32(1)), (bhi[it] - 1).astype(f32)).astype(np.int64)
     z = ga[it, 2] + t * (gb[it, 2] - ga[it, 2])
     col = ca[it] + t[:, None] * (cb[it] - ca[it])
     wide = f32(PROFILE) * np.clip(wpx - f32(1), f32(0), f32(1))
@@ -454,7 +460,7 @@ def _composite_numpy(sc: _Scene, geo, color, tile_start, keys, tiles_x, head_dep
     j = np.repeat(np.arange(len(it)), n_b)
     b = (bs[j] + (np.arange(len(j)) - np.repeat(np.cumsum(n_b) - n_b, n_b))).astype(f32)
     bcj, hwj = bc[j], hw[j]
-    cov = np.fmin(b + f32(0.5), bcj + hwj) - np.fmax(b - f32(0.5), bcj - hwj)
+    cov = _tent_cdf(b - bcj + hwj) - _tent_cdf(b - bcj - hwj)
     itj = it[j]
     x = np.where(xmajor[itj], a[j], b).astype(np.int64)
     y = np.where(xmajor[itj], b, a[j]).astype(np.int64)
@@ -615,8 +621,9 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
     Paper §7 renders grooms for comparison with the photographs. Shading is Kajiya-Kay
     (diffuse sin(T, L), specular sin(T', H)^e of a tangent T' shifted along the tube's
     normal: Scheuermann's two highlights), per vertex, interpolated along each segment.
-    Coverage: box-filter overlap of each pixel with the strand band along the segment's
-    minor axis, so the integrated coverage equals the projected width exactly; alpha =
+    Coverage: the strand's band along the segment's minor axis, filtered by a tent of one
+    pixel radius, so the coverage summed across the strand equals its projected width and
+    its centroid is the projected centre line, at any width; alpha =
     ``opacity`` x coverage. Compositing: segments front to back (sorted by mid-point depth),
     per pixel C += T a c, T *= (1 - a), depth-tested against the head. A pixel stops
     accumulating once its transmittance is below 1/512.

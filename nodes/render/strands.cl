@@ -11,9 +11,9 @@
 //   composite_tiles   per tile: coverage and front-to-back compositing
 //
 // Coverage: along the segment's major axis one column (row) per integer coordinate, half
-// open in the segment parameter t so joints are covered once; across it, each pixel's box
-// overlap with the strand band. A strand thinner than a pixel so leaves exactly its width in
-// "ink". Compositing per pixel: C += T a c, T *= 1 - a, skipped once T <= t_min.
+// open in the segment parameter t so joints are covered once; across it, the strand band
+// filtered by a tent of radius one pixel. A strand thinner than a pixel so leaves exactly
+// its width in "ink", centred where it projects. Compositing per pixel: C += T a c, T *= 1 - a, skipped once T <= t_min.
 
 #pragma OPENCL FP_CONTRACT OFF
 #pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
@@ -226,6 +226,16 @@ __kernel void shade_vertices(__global const float *P, const int n_vertices,
     color[i] = (float4)(rgb, 0.0f);
 }
 
+// The integral of the unit tent filter max(0, 1 - |x|) up to x: the coverage of a pixel at
+// y by a band [c - h, c + h] is tent_cdf(y - c + h) - tent_cdf(y - c - h). The tent sums to
+// one over pixel centres and reproduces linear functions, so a band's samples add up to
+// its width and their centroid is its centre, at any sub-pixel position.
+static inline float tent_cdf(float x)
+{
+    const float a = clamp(x, -1.0f, 1.0f);
+    return a < 0.0f ? 0.5f * (a + 1.0f) * (a + 1.0f) : 1.0f - 0.5f * (1.0f - a) * (1.0f - a);
+}
+
 // The tile range of segment (i, i + 1), or 0 when the segment is not drawn.
 static inline int segment_tiles(__global const float4 *geo, __global const int *strand_of, int i,
                                 int tiles_x, int tiles_y, int tile_size, float near,
@@ -235,7 +245,7 @@ static inline int segment_tiles(__global const float4 *geo, __global const int *
     const float4 a = geo[i], b = geo[i + 1];
     if (!(a.z > near && b.z > near)) return 0;
     if (!(isfinite(a.x) && isfinite(a.y) && isfinite(b.x) && isfinite(b.y))) return 0;
-    const float margin = 0.75f * fmax(a.w, b.w) + 1.0f;
+    const float margin = 0.75f * fmax(a.w, b.w) + 1.5f;
     const float ts = (float)tile_size;
     const float fx0 = floor((fmin(a.x, b.x) - margin) / ts), fx1 = floor((fmax(a.x, b.x) + margin) / ts);
     const float fy0 = floor((fmin(a.y, b.y) - margin) / ts), fy1 = floor((fmax(a.y, b.y) + margin) / ts);
@@ -353,8 +363,8 @@ __kernel void composite_tiles(
             const float bc = b0 + t * db;
             const float wpx = ga.w + t * (gb.w - ga.w);
             const float hw = 0.5f * wpx * stretch;      // half band width across the major axis
-            const int bs = (int)fmax(ceil(bc - hw - 0.5f), (float)blo);
-            const int be = (int)fmin(floor(bc + hw + 0.5f), (float)(bhi - 1));
+            const int bs = (int)fmax(ceil(bc - hw - 1.0f), (float)blo);
+            const int be = (int)fmin(floor(bc + hw + 1.0f), (float)(bhi - 1));
             if (bs > be) continue;
             const float z = ga.z + t * (gb.z - ga.z);
             const float cr = ca.x + t * (cb.x - ca.x);
@@ -366,7 +376,7 @@ __kernel void composite_tiles(
                 const int p = y * width + x;
                 float4 o = out[p];
                 if (o.w <= t_min) continue;
-                const float cov = fmin((float)b + 0.5f, bc + hw) - fmax((float)b - 0.5f, bc - hw);
+                const float cov = tent_cdf((float)b - bc + hw) - tent_cdf((float)b - bc - hw);
                 if (!(cov > 0.0f)) continue;
                 if (z > head_depth[p] + depth_bias) continue;
                 const float alpha = opacity * fmin(cov, 1.0f);
