@@ -8,7 +8,7 @@ import numpy as np
 from hairgraph import NodeError
 from hairgraph.nodes.types import Image, Mesh, View
 
-__all__ = ["view_hair_mask", "image_mask", "mask_image"]
+__all__ = ["view_hair_mask", "image_mask", "mask_image", "display_gray"]
 
 
 def view_hair_mask(view: View, shell: Mesh | None, *, input_name: str = "shell") -> np.ndarray:
@@ -48,3 +48,14 @@ def image_mask(mask: Image | None, shape: tuple[int, int], *, input_name: str = 
 def mask_image(binary: np.ndarray, source: str = "") -> Image:
     """A bool H x W array as a single-channel 0/1 float Image."""
     return Image(np.ascontiguousarray(np.asarray(binary, np.float32)[..., None]), "linear", source)
+
+
+def display_gray(image: Image) -> np.ndarray:
+    """Luminance H x W as a photograph stores it (sRGB-encoded): linear images (EXR) are
+    encoded first, so thresholds such as the paper's t = 40 mean the same for every file."""
+    g = image.gray()
+    if image.colorspace == "linear":
+        from hairgraph.nodes._imageio import linear_to_srgb
+
+        g = linear_to_srgb(g)
+    return np.ascontiguousarray(g, np.float32)

@@ -12,7 +12,7 @@ from hairgraph import Context, Files, NodeError, Range, node
 from hairgraph.nodes.types import Capture, Image, Mesh, Strokes2D
 
 from . import _debug
-from ._mask import image_mask, mask_image, view_hair_mask
+from ._mask import display_gray, image_mask, mask_image, view_hair_mask
 
 __all__ = [
     "EdgeOutputs", "BinaryOutputs", "SkeletonOutputs", "StrokeOutputs",
@@ -72,7 +72,8 @@ def prewitt_edges(image: Image, mask: Image | None = None, *,
     Parameters
     ----------
     image : Image
-        The photograph (grey or colour; its luminance is used, as stored).
+        The photograph (grey or colour; its luminance is used, sRGB-encoded as photographs
+        store it; linear images are encoded first).
     mask : Image | None
         Hair mask (non-zero = hair); the edges are zero outside it.
     tolerance : float
@@ -106,7 +107,7 @@ def prewitt_edges(image: Image, mask: Image | None = None, *,
     """
     from ._seed import edges_of
 
-    gray = image.gray()
+    gray = display_gray(image)
     m = image_mask(mask, gray.shape)
     e = edges_of(gray, m, tolerance=tolerance, one_sided=one_sided, mask_margin=mask_margin)
     name = _stem(image, "image")
@@ -398,7 +399,7 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
     for i, view in enumerate(capture.views):
         ctx.progress(i, len(capture.views), f"strokes: view {view.name}")
         mask = view_hair_mask(view, shell)
-        gray = view.image.gray()
+        gray = display_gray(view.image)
         st = extract_seed(gray, mask, tolerance=tolerance, mask_margin=mask_margin, fraction=fraction,
                           threshold=threshold, thinning=thinning, theta=theta, max_turn=max_turn)
         all_points.append(st.points)

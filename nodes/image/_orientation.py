@@ -12,7 +12,7 @@ from hairgraph import Context, Files, NodeError, Range, node
 from hairgraph.nodes.types import Capture, Mesh, OrientationMap, Strokes2D
 
 from . import _debug
-from ._mask import view_hair_mask
+from ._mask import display_gray, view_hair_mask
 
 __all__ = ["OrientationOutputs", "SampleOutputs", "gabor_orientation", "orientation_samples", "relative_confidence"]
 
@@ -105,7 +105,7 @@ def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
     for i, view in enumerate(capture.views):
         mask = erode_mask(view_hair_mask(view, shell), mask_margin)
         prog = (lambda d, t, i=i: ctx.progress(i + d / t, nv, f"gabor: view {capture.views[i].name}"))
-        a, c = gabor_orientation_map(view.image.gray(), mask, orientations=orientations, sigma=sigma,
+        a, c = gabor_orientation_map(display_gray(view.image), mask, orientations=orientations, sigma=sigma,
                                      wavelength=wavelength, gamma=gamma, iterations=iterations, pool=pool,
                                      progress=prog)
         angles.append(a)

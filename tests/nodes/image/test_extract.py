@@ -179,3 +179,14 @@ def test_polyline_tangents_of_a_digital_line():
     t = polyline_tangents(pts, np.array([40]))
     ang = np.degrees(np.arctan2(t[:, 1], t[:, 0]))
     assert np.abs(ang[5:-5] - np.degrees(np.arctan(1 / 3))).max() < 6.0
+
+
+def test_linear_images_are_encoded_like_photographs():
+    from hairgraph.nodes._imageio import linear_to_srgb, srgb_to_linear
+
+    rng = np.random.default_rng(4)
+    srgb = rng.random((24, 24)).astype(np.float32)
+    a = prewitt_edges(Image(srgb[..., None], "sRGB")).edges.pixels
+    b = prewitt_edges(Image(srgb_to_linear(srgb)[..., None], "linear")).edges.pixels
+    assert np.allclose(a, b, atol=1e-4)
+    assert not np.allclose(linear_to_srgb(srgb), srgb)  # the test would pass trivially otherwise
