@@ -83,9 +83,14 @@ def poisson_shell(traces: list[np.ndarray], *, center=None, depth: int = 8, samp
     keep = dist <= trim * spacing + sample_step
     # past the end of a trace: the nearest trace point is an end point, and the vertex lies
     # beyond it along the trace's direction there
+    # (the direction at an end is taken over half a trace spacing, not the last noisy step)
     ends = []
+    reach = max(0.5 * spacing, 3.0 * sample_step)
     for t in traces:
-        for end, prev in ((t[-1], t[-2]), (t[0], t[1])):
+        s = np.r_[0, np.cumsum(np.linalg.norm(np.diff(t, axis=0), axis=1))]
+        back = t[min(int(np.searchsorted(s, s[-1] - reach)), len(t) - 2)]
+        ahead = t[max(int(np.searchsorted(s, reach)), 1)]
+        for end, prev in ((t[-1], back), (t[0], ahead)):
             d = end - prev
             ends.append((end, d / max(np.linalg.norm(d), 1e-12)))
     end_pts = np.array([e for e, _ in ends])
