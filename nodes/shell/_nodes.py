@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-import numpy as np
-
 from hairgraph import Context, NodeError, Range, node
 
 from ..types import Capture, Mesh

@@ -98,3 +98,11 @@ def test_bad_traces_are_clear_errors():
         reconstruct_shell([np.zeros((5, 3)), np.zeros((5, 2)), np.zeros((5, 3))])
     with pytest.raises(NodeError, match="method"):
         reconstruct_shell([np.random.default_rng(0).normal(size=(5, 3)) for _ in range(3)], method="alpha")
+
+
+@pytest.mark.parametrize("method", ["poisson", "sections"])
+def test_reconstruction_is_deterministic(method):
+    _, traces = ellipsoid_cap(spacing=20.0, step=2.0, noise=0.3, seed=2)
+    a = reconstruct_shell(traces, method=method, depth=6)
+    b = reconstruct_shell([t.copy() for t in traces], method=method, depth=6)
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
