@@ -333,6 +333,8 @@ class DaskExecutor(Executor):
         Worker processes of the local cluster (default: the number of CPUs), one thread each.
     cluster_options : dict, optional
         More keyword arguments for ``LocalCluster``.
+    connect_timeout : str
+        How long to try reaching ``address``.
 
     Notes
     -----
@@ -341,7 +343,7 @@ class DaskExecutor(Executor):
     """
 
     def __init__(self, address: str | None = None, *, client: Any = None, workers: int | None = None,
-                 cluster_options: dict[str, Any] | None = None) -> None:
+                 cluster_options: dict[str, Any] | None = None, connect_timeout: str = "20s") -> None:
         distributed = _distributed()
         self.cluster = None
         self._own_client = client is None
@@ -349,7 +351,7 @@ class DaskExecutor(Executor):
             self.client = client
         elif address:
             try:
-                self.client = distributed.Client(address, timeout="20s")
+                self.client = distributed.Client(address, timeout=connect_timeout)
             except OSError as exc:
                 raise HairgraphError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
         else:
@@ -566,6 +568,7 @@ class _DaskRun:
                     self._release(lost)
                     if lost not in recovering:
                         recovering[lost] = []
+                        self.attempts[lost] += 1  # a key of its own: the failed fetch holds the node's
                         self._submit(lost, pending, ac)
                     recovering[lost].append(nid)
                     continue
