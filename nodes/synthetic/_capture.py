@@ -14,7 +14,13 @@ import numpy as np
 
 from ..types import Camera, Capture, Follicles, HeadModel, Image, Strands, View
 
-__all__ = ["VIEW_DIRECTIONS", "five_cameras", "perturb_camera", "build_capture", "truth_follicles"]
+__all__ = ["PHOTO_LIGHTS", "VIEW_DIRECTIONS", "five_cameras", "perturb_camera", "build_capture", "truth_follicles"]
+
+# Studio lighting in camera coordinates (x right, y down, z forward; direction toward the
+# light, intensity): a key light close to the lens, so that the shadows hair casts on the
+# skin fall mostly behind the hair, a fill from the right and a rim light from behind.
+PHOTO_LIGHTS = ((-0.25, -0.35, -1.0, 2.0), (0.6, -0.2, -0.8, 0.6), (0.1, -0.5, 0.85, 1.4))
+PHOTO_AMBIENT = 0.12
 
 # view -> (direction from the target to the camera, image up)
 VIEW_DIRECTIONS = {
@@ -113,6 +119,8 @@ def build_capture(head: HeadModel, strands: Strands, parting: np.ndarray, *, wid
     cams = five_cameras(frame, width=width, height=height)
     render_params = dict(render_params or {})
     render_params.setdefault("width_mm", hair_width)
+    render_params.setdefault("lights", PHOTO_LIGHTS)
+    render_params.setdefault("ambient", PHOTO_AMBIENT)
     strands_render = dataclasses.replace(strands, widths=None)  # drawn hair_width wide, not hair-thin
 
     views = []

@@ -104,6 +104,11 @@ def grow_groom(head: HeadModel, parting: np.ndarray, *, count: int = 23000, leng
     order = np.argsort(dist, kind="stable")  # strands in follicle order: by distance to the parting
     roots, normals, dist = roots[order], normals[order], dist[order]
     anchor = part[nearest[order]]  # each strand flows away from its root's nearest parting point
+    # roots in front of the parting's front end comb sideways, not down over the forehead
+    front = _unit(part[0] - part[min(10, len(part) - 1)])
+    ahead = (nearest[order] == 0) & ((roots - part[0]) @ front > 0)
+    along = (roots[ahead] - part[0]) @ front
+    anchor[ahead] = part[0] + along[:, None] * front  # on the parting's extension: flow across it
     n_layers = max(1, int(round(2.0 * volume / 1.0)))  # eq (11) with epsilon = 1 mm
     layers = layer_numbers(dist, n_layers)
     u = (dist - dist.min()) / max(float(np.ptp(dist)), 1e-9)
@@ -183,7 +188,9 @@ def _away_from(p: np.ndarray, n: np.ndarray, anchor: np.ndarray) -> np.ndarray:
     """Unit tangent directions pointing away from each strand's parting point."""
     v = p - anchor
     v = v - np.einsum("ij,ij->i", v, n)[:, None] * n
-    fallback = _GRAVITY - np.einsum("ij,j->i", n, _GRAVITY)[:, None] * n
+    sideways = np.zeros_like(p)
+    sideways[:, 0] = np.where(p[:, 0] >= 0, 1.0, -1.0)
+    fallback = sideways - np.einsum("ij,ij->i", n, sideways)[:, None] * n
     small = np.linalg.norm(v, axis=1) < 1e-6
     v[small] = fallback[small]
     return _unit(v)
@@ -192,7 +199,7 @@ def _away_from(p: np.ndarray, n: np.ndarray, anchor: np.ndarray) -> np.ndarray:
 def _face_push(p: np.ndarray) -> np.ndarray:
     """A sideways steer for strands that would hang in front of the face (no fringe)."""
     x, y, z = p[:, 0], p[:, 1], p[:, 2]
-    strength = (np.clip((72.0 - y) / 15.0, 0, 1) * np.clip((66.0 - np.abs(x)) / 12.0, 0, 1)
+    strength = (np.clip((85.0 - y) / 15.0, 0, 1) * np.clip((66.0 - np.abs(x)) / 12.0, 0, 1)
                 * np.clip((z - 5.0) / 15.0, 0, 1))
     push = np.zeros_like(p)
     push[:, 0] = np.sign(x + 1e-9) * strength * 3.0
