@@ -22,7 +22,7 @@ def gabor_kernels(orientations: int, sigma: float, wavelength: float, gamma: flo
     image coordinates: 0 = +u, pi/2 = +v) each one responds to."""
     import cv2
 
-    half = int(np.ceil(3.0 * sigma / min(gamma, 1.0)))
+    half = int(np.ceil(2.5 * sigma / min(gamma, 1.0)))  # the envelope is below 5 % beyond
     size = 2 * half + 1
     hair = np.arange(orientations) * (np.pi / orientations)
     kernels = []
