@@ -3,15 +3,17 @@
 Stages (each an OpenCL kernel in ``strands.cl`` and a NumPy twin here doing the same
 float32 arithmetic in the same order; :mod:`._strands_cl` launches the kernels):
 
-1. **Shadow maps** (``splat_shadows``): per light, a near-orthographic light camera; the
-   first hair depth per map cell (a minimum over vertices, order independent) and, for
-   ambient occlusion, the outermost hair radius per direction from the head centre. The
-   head's depth from each light comes from :func:`rasterize_mesh`.
+1. **Deep opacity maps** (``splat_first``, ``splat_opacity``; Yuksel & Keyser 2008): per
+   light, a near-orthographic light camera; the first hair depth per map cell (a minimum
+   over vertices, order independent), then the hair area seen from the light accumulated
+   in depth layers below it (fixed point, order independent). The head's depth from each
+   light comes from :func:`rasterize_mesh`.
 2. **Vertices** (``shade_vertices``): projection through the camera (with distortion),
    the width in mm projected to pixels, and Kajiya-Kay shading (diffuse sin(T, L); two
    highlights sin(T', H)^e of tangents shifted along the tube's normal, after Scheuermann),
-   each light attenuated by the hair above the vertex (optical depth ``shadow_density`` x
-   mm below the first hair the light meets) and by the head's shadow.
+   each light attenuated by the hair in front of the vertex (transmittance exp(-density x
+   hair coverage), from the deep opacity map) and by the head's shadow; ambient light
+   attenuated by the mean hair transmittance toward the lights.
 3. **Binning** (``bin_count``/``bin_fill``/``sort_tiles``): every segment goes to the
    square screen tiles its box touches, keyed ``mid-depth bits << 32 | start vertex``; each
    tile's keys are sorted (unique keys: a deterministic front-to-back order).
@@ -51,7 +53,9 @@ DEPTH_BIAS = 0.5  # mm a hair fragment may lie behind the head surface and still
 PROFILE = 0.35  # how much a strand wider than a pixel darkens toward its silhouette
 NEAR = 1.0  # mm; segments nearer to the camera plane are dropped
 HEAD_BIAS = 2.0  # mm below the head's light-facing surface before a point is in its shadow
-AO_BINS = 48  # direction bins per cube face side of the ambient-occlusion map
+DEEP_LAYERS = 8  # depth layers of the deep opacity maps
+DEEP_STEP = 3.0  # mm per layer
+DEEP_SCALE = 4096.0  # fixed-point scale of the accumulated coverage
 f32 = np.float32
 
 
@@ -70,6 +74,7 @@ class _Scene:
     widths: np.ndarray | None  # (V,) float32 mm, or None (taper from the root width)
     shade: dict  # scalars and small vectors of shade_params_t
     light_cams: list  # of Camera, one per light
+    cell: float  # light map cell size (mm)
     head_maps: np.ndarray  # concatenated head depth maps of the light cameras, inf = none
     map_offsets: np.ndarray  # start of each light's map in the concatenated maps
     head_centre: np.ndarray  # (3,) float64
@@ -143,6 +148,7 @@ def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Sce
         lo, hi = np.zeros(3), np.ones(3)
     centre = head.vertices.mean(axis=0) if head is not None else 0.5 * (lo + hi)
     cams = [_light_camera(d, lo, hi, float(p["shadow_cell"])) for d in dirs]
+    cell = float(p["shadow_cell"])
     sizes = [c.width * c.height for c in cams]
     map_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     head_maps = np.full(map_offsets[-1], np.inf, f32)
@@ -156,13 +162,13 @@ def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Sce
     dist[:len(d)] = d[:5]
     shade = dict(R=camera.R, t=camera.t, fx=K[0, 0], fy=K[1, 1], skew=K[0, 1], cx=K[0, 2], cy=K[1, 2],
                  dist=dist, eye=camera.center, head_centre=centre, light_dir=dirs, light_intensity=lights[:, 3],
-                 n_lights=len(lights), has_dist=int(np.any(dist != 0)), ao_bins=AO_BINS, unused=0,
+                 n_lights=len(lights), has_dist=int(np.any(dist != 0)),
                  ambient=p["ambient"], ks1=p["specular"][0], ks2=p["specular"][1], e1=p["exponents"][0],
                  e2=p["exponents"][1], s1=p["shifts"][0], s2=p["shifts"][1], density=p["shadow_density"],
                  root_width=p["width_mm"], tip_width=p["tip_width"], f_mean=0.5 * (K[0, 0] + K[1, 1]),
                  head_bias=HEAD_BIAS)
     widths = None if strands.widths is None else np.ascontiguousarray(np.asarray(strands.widths, f32))
-    return _Scene(P, strand_of, offsets.astype(np.int32), info, phase, widths, shade, cams, head_maps,
+    return _Scene(P, strand_of, offsets.astype(np.int32), info, phase, widths, shade, cams, cell, head_maps,
                   map_offsets, centre, int(camera.width), int(camera.height), float(p["opacity"]))
 
 
@@ -189,22 +195,6 @@ def _light_cell(cam: Camera, offset: int, q):
     ix = np.clip(np.rint(u), f32(0), hi).astype(np.int64)
     iy = np.clip(np.rint(v), f32(0), hi).astype(np.int64)
     return offset + iy * cam.width + ix
-
-
-def _direction_bin(dx, dy, dz, n):
-    """Cube-map bin of directions (any length): the face of the largest component, then
-    an n x n grid on the face."""
-    ax, ay, az = np.abs(dx), np.abs(dy), np.abs(dz)
-    on_x = (ax >= ay) & (ax >= az)
-    on_y = ~on_x & (ay >= az)
-    face = np.where(on_x, np.where(dx >= 0, 0, 1), np.where(on_y, np.where(dy >= 0, 2, 3), np.where(dz >= 0, 4, 5)))
-    m = np.where(on_x, ax, np.where(on_y, ay, az))
-    a = np.where(on_x, dy, dx)
-    b = np.where(on_x, dz, np.where(on_y, dz, dy))
-    s = f32(0.5) * f32(n) / np.fmax(m, f32(1e-20))
-    i = np.clip((a * s + f32(0.5) * f32(n)).astype(np.int64), 0, n - 1)
-    j = np.clip((b * s + f32(0.5) * f32(n)).astype(np.int64), 0, n - 1)
-    return (face * n + i) * n + j
 
 
 _LOG2 = [f32(c) for c in (-0.025790711864829063, 0.12146852910518646, -0.2773372232913971, 0.45715612173080444,
@@ -251,36 +241,90 @@ def _wave(x):
     return h * (f32(1.5) - f32(0.5) * h * h)
 
 
-def _splat_numpy(sc: _Scene) -> tuple[np.ndarray, np.ndarray]:
-    """Twin of ``splat_shadows``: raw first-hit maps and outer radii (float32)."""
+def _splat_first_numpy(sc: _Scene) -> np.ndarray:
+    """Twin of ``splat_first``: raw first-hit maps (float32, inf where no hair)."""
     first = np.full(sc.map_offsets[-1], np.inf, f32)
     P = sc.P[::2]  # every second vertex, as the kernel
     for cam, off in zip(sc.light_cams, sc.map_offsets):
         q = _xform(cam.R, cam.t, P)
         np.minimum.at(first, _light_cell(cam, int(off), q), q[2])
-    c = sc.head_centre.astype(f32)
-    dx, dy, dz = P[:, 0] - c[0], P[:, 1] - c[1], P[:, 2] - c[2]
-    r = np.sqrt(dx * dx + dy * dy + dz * dz)
-    outer = np.zeros(6 * AO_BINS * AO_BINS, f32)
-    np.maximum.at(outer, _direction_bin(dx, dy, dz, AO_BINS), r)
-    return first, outer
+    return first
 
 
-def _filter_maps(sc: _Scene, first: np.ndarray, outer: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A cell's first hit is the nearest over its 3 x 3 neighbourhood (and the outer radius
-    the largest), so sparse hair casts a continuous shadow rather than one per cell."""
-    from scipy.ndimage import maximum_filter, minimum_filter
+def _dilate_first(sc: _Scene, first: np.ndarray) -> np.ndarray:
+    """A cell's first hit is the nearest over its 3 x 3 neighbourhood, so sparse hair casts
+    a continuous shadow rather than one per sampled cell."""
+    from scipy.ndimage import minimum_filter
 
     out = np.empty_like(first)
     for cam, o in zip(sc.light_cams, sc.map_offsets):
         n = cam.width * cam.height
         out[o:o + n] = minimum_filter(first[o:o + n].reshape(cam.height, cam.width), size=3, mode="nearest").ravel()
-    # per cube face (neighbours across face edges are left out)
-    outer = maximum_filter(outer.reshape(6, AO_BINS, AO_BINS), size=(1, 3, 3), mode="nearest").ravel()
-    return out, outer
+    return out
 
 
-def _shade_numpy(sc: _Scene, first: np.ndarray, outer: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _vertex_width(sc: _Scene, idx, o0, o1):
+    sp = sc.shade
+    frac = (idx - o0).astype(f32) / np.maximum(o1 - o0 - 1, 1).astype(f32)
+    if sc.widths is not None:
+        return sc.widths[idx], frac
+    return f32(sp["root_width"]) * (f32(1) + (f32(sp["tip_width"]) - f32(1)) * frac), frac
+
+
+def _splat_opacity_numpy(sc: _Scene, first: np.ndarray) -> np.ndarray:
+    """Twin of ``splat_opacity``: fixed-point hair coverage per (cell, layer), int32."""
+    layers = np.zeros(sc.map_offsets[-1] * DEEP_LAYERS, np.int64)
+    idx = np.arange(0, len(sc.P), 2)
+    if not len(idx):
+        return layers.astype(np.int32)
+    s = sc.strand_of[idx].astype(np.int64)
+    o0, o1 = sc.offsets[s].astype(np.int64), sc.offsets[s + 1].astype(np.int64)
+    j = np.where(idx + 1 < o1, idx + 1, np.maximum(idx - 1, o0))
+    P = sc.P[idx]
+    d = sc.P[j] - P
+    length = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+    area = f32(2) * _vertex_width(sc, idx, o0, o1)[0] * length
+    for cam, off in zip(sc.light_cams, sc.map_offsets):
+        q = _xform(cam.R, cam.t, P)
+        cell = _light_cell(cam, int(off), q)
+        c = f32(sc.cell)
+        cover = area / (c * c)
+        k = np.clip((np.fmax(q[2] - first[cell], f32(0)) / f32(DEEP_STEP)).astype(np.int64), 0, DEEP_LAYERS - 1)
+        np.add.at(layers, cell * DEEP_LAYERS + k, (cover * f32(DEEP_SCALE) + f32(0.5)).astype(np.int32))
+    return layers.astype(np.int32)
+
+
+def _deep_cumulative(layers: np.ndarray) -> np.ndarray:
+    """Per cell, the exclusive prefix sums of its layers' coverage and the total
+    (cells x (DEEP_LAYERS + 1) float32)."""
+    c = layers.reshape(-1, DEEP_LAYERS).astype(np.float64) / DEEP_SCALE
+    cum = np.zeros((len(c), DEEP_LAYERS + 1), f32)
+    cum[:, 1:] = np.cumsum(c, axis=1)
+    return cum.ravel()
+
+
+def _hair_optical(first, cum, cell, z):
+    """Twin of ``hair_optical``: the hair coverage in front of depth z in each cell."""
+    f0 = first[cell]
+    fin = np.isfinite(f0)
+    with np.errstate(invalid="ignore"):
+        d = np.fmax(z - np.where(fin, f0, f32(0)), f32(0)) / f32(DEEP_STEP)
+    k = np.minimum(d.astype(np.int64), DEEP_LAYERS)
+    base = cell * (DEEP_LAYERS + 1)
+    kk = np.minimum(k, DEEP_LAYERS - 1)
+    ck, ck1 = cum[base + kk], cum[base + kk + 1]
+    inside = ck + (d - kk.astype(f32)) * (ck1 - ck)
+    out = np.where(k >= DEEP_LAYERS, cum[base + DEEP_LAYERS], inside)
+    return np.where(fin, out, f32(0)).astype(f32)
+
+
+def _maps_numpy(sc: _Scene) -> tuple[np.ndarray, np.ndarray]:
+    """The deep opacity maps: dilated first hits and cumulative coverage."""
+    first = _dilate_first(sc, _splat_first_numpy(sc))
+    return first, _deep_cumulative(_splat_opacity_numpy(sc, first))
+
+
+def _shade_numpy(sc: _Scene, first: np.ndarray, cum: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Twin of ``shade_vertices``: geo (V + 1, 4) and color (V + 1, 4) float32 (one spare
     vertex so that i + 1 is always valid)."""
     sp = sc.shade
@@ -316,11 +360,7 @@ def _shade_numpy(sc: _Scene, first: np.ndarray, outer: np.ndarray) -> tuple[np.n
     geo[:V, 0] = f32(sp["fx"]) * xn + f32(sp["skew"]) * yn + f32(sp["cx"])
     geo[:V, 1] = f32(sp["fy"]) * yn + f32(sp["cy"])
     geo[:V, 2] = xc[2]
-    frac = (idx - o0).astype(f32) / np.maximum(o1 - o0 - 1, 1).astype(f32)
-    if sc.widths is not None:
-        wmm = sc.widths
-    else:
-        wmm = f32(sp["root_width"]) * (f32(1) + (f32(sp["tip_width"]) - f32(1)) * frac)
+    wmm, frac = _vertex_width(sc, idx, o0, o1)
     geo[:V, 3] = wmm * f32(sp["f_mean"]) / xc[2]
 
     eye, hc = np.asarray(sp["eye"], f32), np.asarray(sp["head_centre"], f32)
@@ -336,19 +376,16 @@ def _shade_numpy(sc: _Scene, first: np.ndarray, outer: np.ndarray) -> tuple[np.n
     T1 = _unit3(T[0] + sh1 * N[0], T[1] + sh1 * N[1], T[2] + sh1 * N[2])
     T2 = _unit3(T[0] + sh2 * N[0], T[1] + sh2 * N[1], T[2] + sh2 * N[2])
 
-    r = np.sqrt(rad[0] * rad[0] + rad[1] * rad[1] + rad[2] * rad[2])
     density = f32(sp["density"])
-    occl = _fast_exp(-density * (outer[_direction_bin(*rad, AO_BINS)] - r))
-    amb = f32(sp["ambient"]) * occl
-    rgb = [amb * albedo[0], amb * albedo[1], amb * albedo[2]]
+    rgb = [f32(0), f32(0), f32(0)]
+    ambient_vis = f32(0)
     dot = lambda a, b: a[0] * b[0] + a[1] * b[1] + a[2] * b[2]  # noqa: E731
     for li, (cam, off) in enumerate(zip(sc.light_cams, sc.map_offsets)):
         L = tuple(f32(v) for v in sp["light_dir"][li])
         q = _xform(cam.R, cam.t, P)
         cell = _light_cell(cam, int(off), q)
-        f0 = first[cell]
-        with np.errstate(invalid="ignore", over="ignore"):
-            vis = np.where(np.isfinite(f0), _fast_exp(-density * np.fmax(q[2] - f0, f32(0))), f32(1))
+        vis = _fast_exp(-density * _hair_optical(first, cum, cell, q[2]))
+        ambient_vis = ambient_vis + vis
         hd = sc.head_maps[cell]
         with np.errstate(invalid="ignore"):
             hv = np.clip(f32(1) - (q[2] - hd - f32(sp["head_bias"])) / f32(2), f32(0), f32(1))
@@ -365,8 +402,9 @@ def _shade_numpy(sc: _Scene, first: np.ndarray, outer: np.ndarray) -> tuple[np.n
         w2 = f32(sp["ks2"]) * spec2 * facing
         for k in range(3):
             rgb[k] = rgb[k] + vis * (albedo[k] * kd + w1 + w2 * albedo[k])
+    amb = f32(sp["ambient"]) * ambient_vis / f32(len(sc.light_cams))
     for k in range(3):
-        color[:V, k] = rgb[k]
+        color[:V, k] = rgb[k] + amb * albedo[k]
     return geo, color
 
 
@@ -498,11 +536,14 @@ def _composite_numpy(sc: _Scene, geo, color, tile_start, keys, tiles_x, head_dep
 # --------------------------------------------------------------------------- the head
 
 
-def _map_visibility(sc: _Scene, first: np.ndarray, X: np.ndarray, normals: np.ndarray) -> list[np.ndarray]:
+def _map_visibility(sc: _Scene, first: np.ndarray, cum: np.ndarray, X: np.ndarray,
+                    normals: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
     """Per light, the visibility of surface points X (the head): the hair's deep shadow and
-    the head's own cast shadow (points lifted along their normals against shadow acne)."""
+    the head's own cast shadow (points lifted along their normals against shadow acne);
+    and the mean hair transmittance (ambient occlusion)."""
     out = []
     density = float(sc.shade["density"])
+    ambient = np.zeros(len(X), f32)
     Xl = X + 1.5 * normals
     for cam, off in zip(sc.light_cams, sc.map_offsets):
         q = np.einsum("ij,kj->ik", Xl, cam.R) + cam.t
@@ -511,16 +552,16 @@ def _map_visibility(sc: _Scene, first: np.ndarray, X: np.ndarray, normals: np.nd
         ix = np.clip(np.rint(u), 0, cam.width - 1).astype(np.int64)
         iy = np.clip(np.rint(v), 0, cam.height - 1).astype(np.int64)
         cell = off + iy * cam.width + ix
-        f0 = first[cell].astype(np.float64)
+        vis = np.exp(-density * _hair_optical(first, cum, cell, q[:, 2].astype(f32)).astype(np.float64))
+        ambient += vis.astype(f32)
         with np.errstate(invalid="ignore"):
-            vis = np.where(np.isfinite(f0), np.exp(-density * np.maximum(q[:, 2] - f0, 0)), 1.0)
             hd = sc.head_maps[cell].astype(np.float64)
             vis = np.where(np.isfinite(hd), vis * np.clip(1.0 - (q[:, 2] - hd - 1.0) / 2.0, 0, 1), vis)
         out.append(vis.astype(f32))
-    return out
+    return out, ambient / f32(len(sc.light_cams))
 
 
-def _shade_head(sc: _Scene, raster, head: Mesh, first: np.ndarray, p: dict):
+def _shade_head(sc: _Scene, raster, head: Mesh, first: np.ndarray, cum: np.ndarray, p: dict):
     """Lambert shading of the visible head pixels (interpolated vertex normals, the hair's
     and the head's shadows, ambient): the image under the hair, and the head mask."""
     under = np.empty((sc.height, sc.width, 3), f32)
@@ -540,8 +581,8 @@ def _shade_head(sc: _Scene, raster, head: Mesh, first: np.ndarray, p: dict):
     b0 = 1 - b1 - b2
     N = _unit(b0[:, None] * head.normals[tri[:, 0]] + b1[:, None] * head.normals[tri[:, 1]]
               + b2[:, None] * head.normals[tri[:, 2]])
-    light = np.full(len(X), p["ambient"], f32)
-    vis = _map_visibility(sc, first, X, N)
+    vis, ambient = _map_visibility(sc, first, cum, X, N)
+    light = f32(p["ambient"]) * ambient
     for L, intensity, v in zip(sc.shade["light_dir"], sc.shade["light_intensity"], vis):
         light += f32(intensity) * v * np.maximum(np.einsum("ij,j->i", N, L), 0.0).astype(f32)
     under[mask] = light[:, None] * np.asarray(p["skin_color"], f32)
@@ -597,8 +638,9 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
         Tangent shifts of the two highlights along the strand's normal (Scheuermann):
         negative toward the root.
     shadow_density : float
-        Optical density of hair per mm for self-shadowing and ambient occlusion
-        (0 disables both).
+        Optical density of hair for self-shadowing and ambient occlusion: light through
+        hair whose area seen from the light covers the area c times is attenuated by
+        exp(-shadow_density c) (0 disables shadows from hair).
     shadow_cell : float
         Shadow map cell size (mm).
     skin_color : (r, g, b)
@@ -657,14 +699,14 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
     if resolve_backend(backend, "render.strands") == "opencl":
         from ._strands_cl import render_opencl
 
-        rgbt, first = render_opencl(sc, head_depth)
+        rgbt, first, cum = render_opencl(sc, head_depth)
     else:
-        first, outer = _filter_maps(sc, *_splat_numpy(sc))
-        geo, color = _shade_numpy(sc, first, outer)
+        first, cum = _maps_numpy(sc)
+        geo, color = _shade_numpy(sc, first, cum)
         tile_start, keys, tiles_x = _bin_numpy(sc, geo)
         rgbt = _composite_numpy(sc, geo, color, tile_start, keys, tiles_x, head_depth)
     if head is not None:
-        under, head_mask = _shade_head(sc, raster, head, first, params)
+        under, head_mask = _shade_head(sc, raster, head, first, cum, params)
     else:
         under = np.empty((sc.height, sc.width, 3), f32)
         under[:] = np.asarray(background, f32)

@@ -10,20 +10,21 @@ from hairgraph.nodes import _opencl
 
 from . import _strands as S
 
-_LIGHT_CAM = np.dtype([("R", "<f4", 9), ("t", "<f4", 3), ("f", "<f4"), ("c", "<f4"), ("size", "<i4"),
+_LIGHT_CAM = np.dtype([("R", "<f4", 9), ("t", "<f4", 3), ("f", "<f4"), ("c", "<f4"), ("cell", "<f4"), ("size", "<i4"),
                        ("offset", "<i4")])
 _SHADE = np.dtype([("R", "<f4", 9), ("t", "<f4", 3), ("fx", "<f4"), ("fy", "<f4"), ("skew", "<f4"),
                    ("cx", "<f4"), ("cy", "<f4"), ("dist", "<f4", 5), ("eye", "<f4", 3),
                    ("head_centre", "<f4", 3), ("light_dir", "<f4", 3 * S.MAX_LIGHTS),
                    ("light_intensity", "<f4", S.MAX_LIGHTS), ("n_lights", "<i4"), ("has_dist", "<i4"),
-                   ("ao_bins", "<i4"), ("unused", "<i4"), ("ambient", "<f4"), ("ks1", "<f4"), ("ks2", "<f4"),
+                   ("ambient", "<f4"), ("ks1", "<f4"), ("ks2", "<f4"),
                    ("e1", "<f4"), ("e2", "<f4"), ("s1", "<f4"), ("s2", "<f4"), ("density", "<f4"),
                    ("root_width", "<f4"), ("tip_width", "<f4"), ("f_mean", "<f4"), ("head_bias", "<f4")])
 
 
 def _program(n_lights: int):
     src = pathlib.Path(__file__).with_name("strands.cl").read_text()
-    return _opencl.build_program(src, (f"-DN_LIGHTS={int(n_lights)}",))
+    return _opencl.build_program(src, (f"-DN_LIGHTS={int(n_lights)}", f"-DDEEP_LAYERS={S.DEEP_LAYERS}",
+                                       f"-DDEEP_STEP={S.DEEP_STEP!r}f", f"-DDEEP_SCALE={S.DEEP_SCALE!r}f"))
 
 
 def _light_cams(sc: S._Scene) -> np.ndarray:
@@ -33,6 +34,7 @@ def _light_cams(sc: S._Scene) -> np.ndarray:
         rec[k]["t"] = cam.t
         rec[k]["f"] = cam.K[0, 0]
         rec[k]["c"] = cam.K[0, 2]
+        rec[k]["cell"] = sc.cell
         rec[k]["size"] = cam.width
         rec[k]["offset"] = off
     return rec
@@ -59,7 +61,7 @@ def _shade_params(sc: S._Scene) -> np.ndarray:
 def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """All four stages on the OpenCL device. Returns (H * W, 4) float32 (r, g, b, T) and
-    the filtered first-hit shadow maps (for shading the head on the host). ``timings``, when
+    the deep opacity maps (first hits, cumulative coverage) for shading the head on the host. ``timings``, when
     given, receives the wall time of each stage (s), waiting for the device after each."""
     import time
 
@@ -96,23 +98,32 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     if V == 0:
         out = np.zeros((W * H, 4), np.float32)
         out[:, 3] = 1.0
-        return out, np.full(sc.map_offsets[-1], np.inf, np.float32)
+        return (out, np.full(sc.map_offsets[-1], np.inf, np.float32),
+                np.zeros(sc.map_offsets[-1] * (S.DEEP_LAYERS + 1), np.float32))
     n_v = np.int32(V)
     gsize = (max(V, 1),)
     P = ro(sc.P.ravel())
     lights = ro(_light_cams(sc))
     n_lights = np.int32(len(sc.light_cams))
 
-    # 1. shadow maps
+    # 1. deep opacity maps
+    strand_of, offsets_buf = ro(sc.strand_of), ro(sc.offsets)
+    has_widths = sc.widths is not None
+    widths_buf = ro(sc.widths if has_widths else np.zeros(1, np.float32))
+    params_buf = ro(_shade_params(sc))
+    half = ((V + 1) // 2,)
     first = np.full(sc.map_offsets[-1], np.inf, np.float32)
-    outer = np.zeros(6 * S.AO_BINS * S.AO_BINS, np.float32)
-    first_buf, outer_buf = rw(first.view(np.int32)), rw(outer.view(np.int32))
-    c = sc.head_centre.astype(np.float32)
-    cl.Kernel(prog, "splat_shadows")(queue, ((V + 1) // 2 or 1,), None, P, n_v, lights, n_lights, first_buf,
-                                     c[0], c[1], c[2], np.int32(S.AO_BINS), outer_buf)
+    first_buf = rw(first.view(np.int32))
+    cl.Kernel(prog, "splat_first")(queue, half, None, P, n_v, lights, n_lights, first_buf)
     cl.enqueue_copy(queue, first.view(np.int32), first_buf)
-    cl.enqueue_copy(queue, outer.view(np.int32), outer_buf)
-    first, outer = S._filter_maps(sc, first, outer)
+    first = S._dilate_first(sc, first)
+    first_buf = ro(first)
+    layers = np.zeros(sc.map_offsets[-1] * S.DEEP_LAYERS, np.int32)
+    layers_buf = rw(layers)
+    cl.Kernel(prog, "splat_opacity")(queue, half, None, P, n_v, strand_of, offsets_buf, widths_buf,
+                                     np.int32(has_widths), params_buf, lights, n_lights, first_buf, layers_buf)
+    cl.enqueue_copy(queue, layers, layers_buf)
+    cum = S._deep_cumulative(layers)
     stage("shadow maps")
 
     # 2. vertices
@@ -120,12 +131,10 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     color_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
     cl.enqueue_fill_buffer(queue, geo_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
     cl.enqueue_fill_buffer(queue, color_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
-    strand_of = ro(sc.strand_of)
-    has_widths = sc.widths is not None
     cl.Kernel(prog, "shade_vertices")(
-        queue, gsize, None, P, n_v, strand_of, ro(sc.offsets), ro(sc.strand_info), ro(sc.strand_phase),
-        ro(sc.widths if has_widths else np.zeros(1, np.float32)), np.int32(has_widths), ro(_shade_params(sc)),
-        lights, ro(first), ro(sc.head_maps), ro(outer), geo_buf, color_buf)
+        queue, gsize, None, P, n_v, strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase),
+        widths_buf, np.int32(has_widths), params_buf, lights, first_buf, ro(cum), ro(sc.head_maps),
+        geo_buf, color_buf)
     stage("vertices")
 
     # 3. binning
@@ -159,12 +168,13 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     cl.enqueue_copy(queue, out, out_buf)
     queue.finish()
     stage("compositing")
-    return out, first
+    return out, first, cum
 
 
-def stages_opencl(sc: S._Scene, first: np.ndarray, outer: np.ndarray):
-    """The vertex stage alone on OpenCL, from given (filtered) maps: geo and color
-    (V + 1, 4). For comparing each kernel with its NumPy twin."""
+def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
+    """The map and vertex stages alone on OpenCL, the vertex stage from the given maps:
+    raw first-hit maps, opacity layers (from the given ``first``), geo and color (V + 1, 4).
+    For comparing each kernel with its NumPy twin."""
     import pyopencl as cl
 
     queue = _opencl.get_queue()
@@ -189,9 +199,23 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, outer: np.ndarray):
     cl.Kernel(prog, "shade_vertices")(
         queue, (V,), None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of), ro(sc.offsets),
         ro(sc.strand_info), ro(sc.strand_phase), ro(sc.widths if has_widths else np.zeros(1, np.float32)),
-        np.int32(has_widths), ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(sc.head_maps),
-        ro(outer), geo_buf, color_buf)
+        np.int32(has_widths), ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(cum), ro(sc.head_maps),
+        geo_buf, color_buf)
     cl.enqueue_copy(queue, geo, geo_buf)
     cl.enqueue_copy(queue, color, color_buf)
+    raw = np.full(sc.map_offsets[-1], np.inf, np.float32)
+    raw_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=raw.view(np.int32))
+    lights = ro(_light_cams(sc))
+    n_l = np.int32(len(sc.light_cams))
+    half = ((V + 1) // 2,)
+    cl.Kernel(prog, "splat_first")(queue, half, None, ro(sc.P.ravel()), np.int32(V), lights, n_l, raw_buf)
+    cl.enqueue_copy(queue, raw.view(np.int32), raw_buf)
+    layers = np.zeros(sc.map_offsets[-1] * S.DEEP_LAYERS, np.int32)
+    layers_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=layers)
+    has = sc.widths is not None
+    cl.Kernel(prog, "splat_opacity")(queue, half, None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of),
+                                     ro(sc.offsets), ro(sc.widths if has else np.zeros(1, np.float32)),
+                                     np.int32(has), ro(_shade_params(sc)), lights, n_l, ro(first), layers_buf)
+    cl.enqueue_copy(queue, layers, layers_buf)
     queue.finish()
-    return geo, color
+    return raw, layers, geo, color

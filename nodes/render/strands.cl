@@ -1,8 +1,11 @@
 // Strand rendering kernels (launched by nodes/render/_strands_cl.py). Each has a NumPy twin in
 // nodes/render/_strands.py that performs the same float32 operations in the same order.
 //
-//   splat_shadows     per vertex: first hair depth per light-map cell (atomic min on the
-//                     float bits, order independent) and outermost radius per direction bin
+//   splat_first       per vertex: first hair depth per light-map cell (atomic min on the
+//                     float bits, order independent)
+//   splat_opacity     per vertex: its hair's area seen from the light, added (fixed point,
+//                     order independent) to the depth layer below the first hit it lies in:
+//                     a deep opacity map (Yuksel & Keyser 2008)
 //   shade_vertices    per vertex: camera projection, projected width, Kajiya-Kay shading
 //   bin_count / bin_fill
 //                     per segment: the screen tiles it touches (counts, then keys
@@ -19,11 +22,12 @@
 #pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
 
 #define MAX_LIGHTS 8
+// N_LIGHTS, DEEP_LAYERS, DEEP_STEP (mm) and DEEP_SCALE (fixed point) come as build options
 
 typedef struct {
     float R[9];
     float t[3];
-    float f, c;
+    float f, c, cell;   // focal (px), principal point (px), cell size (mm)
     int size, offset;   // map side (cells) and offset of the map in the concatenated maps
 } light_cam_t;
 
@@ -83,42 +87,7 @@ static inline int light_cell(__constant const light_cam_t *L, float3 q)
     const float v = L->f * q.y / q.z + L->c;
     const int ix = (int)clamp(rint(u), 0.0f, (float)(L->size - 1));
     const int iy = (int)clamp(rint(v), 0.0f, (float)(L->size - 1));
-    return L->offset + iy * L->size + ix;
-}
-
-// cube-map bin of direction d (any length): the face of its largest component, then an
-// ao_bins x ao_bins grid on that face, as the NumPy twin
-static inline int direction_bin(float3 d, int ao_bins)
-{
-    const float ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
-    int face;
-    float m, a, b;
-    if (ax >= ay && ax >= az) { face = d.x >= 0.0f ? 0 : 1; m = ax; a = d.y; b = d.z; }
-    else if (ay >= az) { face = d.y >= 0.0f ? 2 : 3; m = ay; a = d.x; b = d.z; }
-    else { face = d.z >= 0.0f ? 4 : 5; m = az; a = d.x; b = d.y; }
-    const float s = 0.5f * (float)ao_bins / fmax(m, 1e-20f);
-    const int i = clamp((int)(a * s + 0.5f * (float)ao_bins), 0, ao_bins - 1);
-    const int j = clamp((int)(b * s + 0.5f * (float)ao_bins), 0, ao_bins - 1);
-    return (face * ao_bins + i) * ao_bins + j;
-}
-
-__kernel void splat_shadows(__global const float *P, const int n_vertices,
-                            __constant const light_cam_t *lights, const int n_lights,
-                            __global int *first,            // float bits, init +inf
-                            const float cx, const float cy, const float cz, const int ao_bins,
-                            __global int *outer)            // float bits, init 0
-{
-    // every second vertex (the maps are dilated by one cell afterwards)
-    const int i = 2 * get_global_id(0);
-    if (i >= n_vertices) return;
-    const float3 p = vload3(i, P);
-    for (int l = 0; l < n_lights; ++l) {
-        const float3 q = xform(lights[l].R, lights[l].t, p);
-        atomic_min(&first[light_cell(&lights[l], q)], as_int(q.z));
-    }
-    const float3 d = (float3)(p.x - cx, p.y - cy, p.z - cz);
-    const float r = sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
-    atomic_max(&outer[direction_bin(d, ao_bins)], as_int(r));
+    return iy * L->size + ix;
 }
 
 typedef struct {
@@ -130,9 +99,74 @@ typedef struct {
     float head_centre[3];
     float light_dir[3 * MAX_LIGHTS];
     float light_intensity[MAX_LIGHTS];
-    int n_lights, has_dist, ao_bins, unused;
+    int n_lights, has_dist;
     float ambient, ks1, ks2, e1, e2, s1, s2, density, root_width, tip_width, f_mean, head_bias;
 } shade_params_t;
+
+// width (mm) of vertex i of strand s
+static inline float vertex_width(__constant const shade_params_t *sp, __global const float *widths, int has_widths,
+                                 int i, int o0, int o1)
+{
+    const float frac = (float)(i - o0) / (float)max(o1 - o0 - 1, 1);
+    return has_widths ? widths[i] : sp->root_width * (1.0f + (sp->tip_width - 1.0f) * frac);
+}
+
+
+// Splats use every second vertex (the first-hit maps are dilated by one cell afterwards,
+// and each splatted vertex stands for two in the opacity maps).
+__kernel void splat_first(__global const float *P, const int n_vertices,
+                          __constant const light_cam_t *lights, const int n_lights,
+                          __global int *first)            // float bits, init +inf
+{
+    const int i = 2 * get_global_id(0);
+    if (i >= n_vertices) return;
+    const float3 p = vload3(i, P);
+    for (int l = 0; l < n_lights; ++l) {
+        const float3 q = xform(lights[l].R, lights[l].t, p);
+        atomic_min(&first[lights[l].offset + light_cell(&lights[l], q)], as_int(q.z));
+    }
+}
+
+__kernel void splat_opacity(__global const float *P, const int n_vertices,
+                            __global const int *strand_of, __global const int *offsets,
+                            __global const float *widths, const int has_widths,
+                            __constant const shade_params_t *sp,
+                            __constant const light_cam_t *lights, const int n_lights,
+                            __global const float *first,    // filtered first-hit maps
+                            __global int *layers)           // cells x DEEP_LAYERS, fixed point
+{
+    const int i = 2 * get_global_id(0);
+    if (i >= n_vertices) return;
+    const int s = strand_of[i];
+    const int o0 = offsets[s], o1 = offsets[s + 1];
+    const float3 p = vload3(i, P);
+    // the hair this vertex stands for: its width times the length of its segment(s)
+    const int j = i + 1 < o1 ? i + 1 : max(i - 1, o0);
+    const float3 d = vload3(j, P) - p;
+    const float len = sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+    const float area = 2.0f * vertex_width(sp, widths, has_widths, i, o0, o1) * len;   // mm^2, two vertices
+    for (int l = 0; l < n_lights; ++l) {
+        const float3 q = xform(lights[l].R, lights[l].t, p);
+        const int cell = lights[l].offset + light_cell(&lights[l], q);
+        const float cover = area / (lights[l].cell * lights[l].cell);
+        const int k = clamp((int)(fmax(q.z - first[cell], 0.0f) / DEEP_STEP), 0, DEEP_LAYERS - 1);
+        atomic_add(&layers[cell * DEEP_LAYERS + k], (int)(cover * DEEP_SCALE + 0.5f));
+    }
+}
+
+// hair optical depth at camera-space depth z of light-map cell: the layers' cumulative
+// coverage (cum holds DEEP_LAYERS + 1 exclusive prefix sums per cell) interpolated within
+// the layer z falls in
+static inline float hair_optical(__global const float *first, __global const float *cum, int cell, float z)
+{
+    const float f0 = first[cell];
+    if (!isfinite(f0)) return 0.0f;
+    const float d = fmax(z - f0, 0.0f) / DEEP_STEP;
+    const int k = min((int)d, DEEP_LAYERS);
+    __global const float *c = cum + cell * (DEEP_LAYERS + 1);
+    if (k >= DEEP_LAYERS) return c[DEEP_LAYERS];
+    return c[k] + (d - (float)k) * (c[k + 1] - c[k]);
+}
 
 __kernel void shade_vertices(__global const float *P, const int n_vertices,
                              __global const int *strand_of, __global const int *offsets,
@@ -143,8 +177,8 @@ __kernel void shade_vertices(__global const float *P, const int n_vertices,
                              __constant const shade_params_t *sp,
                              __constant const light_cam_t *lights,
                              __global const float *first,          // filtered first-hit maps
+                             __global const float *cum,            // deep opacity prefix sums
                              __global const float *head_maps,      // head depth maps, inf = none
-                             __global const float *outer,          // filtered outer radii
                              __global float4 *geo, __global float4 *color)
 {
     // launched with exactly n_vertices work-items and no branches on loads, so that the
@@ -175,7 +209,7 @@ __kernel void shade_vertices(__global const float *P, const int n_vertices,
     const float u = sp->fx * xn + sp->skew * yn + sp->cx;
     const float v = sp->fy * yn + sp->cy;
     const float frac = (float)(i - o0) / (float)max(o1 - o0 - 1, 1);
-    const float wmm = has_widths ? widths[i] : sp->root_width * (1.0f + (sp->tip_width - 1.0f) * frac);
+    const float wmm = vertex_width(sp, widths, has_widths, i, o0, o1);
     geo[i] = (float4)(u, v, xc.z, wmm * sp->f_mean / xc.z);
 
     // shading frame: V toward the eye, N the tube's mean normal (radial from the head
@@ -191,20 +225,15 @@ __kernel void shade_vertices(__global const float *P, const int n_vertices,
     const float3 T1 = unit3((float3)(T.x + sh1 * N.x, T.y + sh1 * N.y, T.z + sh1 * N.z));
     const float3 T2 = unit3((float3)(T.x + sh2 * N.x, T.y + sh2 * N.y, T.z + sh2 * N.z));
 
-    // ambient, occluded by the hair outside this vertex (radially from the head centre)
-    const float r = sqrt(rad.x * rad.x + rad.y * rad.y + rad.z * rad.z);
-    const float occl = fast_exp(-sp->density * (outer[direction_bin(rad, sp->ao_bins)] - r));
-    const float amb = sp->ambient * occl;
-    float3 rgb = (float3)(amb * albedo.x, amb * albedo.y, amb * albedo.z);
-
+    float3 rgb = (float3)(0.0f);
+    float ambient_vis = 0.0f;   // ambient occlusion: the hair transmittance toward the lights, averaged
     // N_LIGHTS is a build option, so that the loop unrolls
     for (int l = 0; l < N_LIGHTS; ++l) {
         const float3 L = (float3)(sp->light_dir[3 * l], sp->light_dir[3 * l + 1], sp->light_dir[3 * l + 2]);
         const float3 q = xform(lights[l].R, lights[l].t, p);
-        const int cell = light_cell(&lights[l], q);
-        float vis = 1.0f;
-        const float f0 = first[cell];
-        if (isfinite(f0)) vis = fast_exp(-sp->density * fmax(q.z - f0, 0.0f));
+        const int cell = lights[l].offset + light_cell(&lights[l], q);
+        float vis = fast_exp(-sp->density * hair_optical(first, cum, cell, q.z));
+        ambient_vis += vis;
         const float hd = head_maps[cell];
         if (isfinite(hd)) vis = vis * clamp(1.0f - (q.z - hd - sp->head_bias) / 2.0f, 0.0f, 1.0f);
         vis = vis * sp->light_intensity[l];
@@ -223,6 +252,10 @@ __kernel void shade_vertices(__global const float *P, const int n_vertices,
         rgb.y += vis * (albedo.y * kd + w1 + w2 * albedo.y);
         rgb.z += vis * (albedo.z * kd + w1 + w2 * albedo.z);
     }
+    const float amb = sp->ambient * ambient_vis / (float)N_LIGHTS;
+    rgb.x += amb * albedo.x;
+    rgb.y += amb * albedo.y;
+    rgb.z += amb * albedo.z;
     color[i] = (float4)(rgb, 0.0f);
 }
 

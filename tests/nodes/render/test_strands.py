@@ -86,9 +86,15 @@ def test_each_kernel_matches_its_twin():
     groom, head = small_groom(120, 16), sphere()
     cam = camera()
     sc = S._scene(groom, cam, head, dict(S_DEFAULTS))
-    first, outer = S._filter_maps(sc, *S._splat_numpy(sc))
-    geo_n, color_n = S._shade_numpy(sc, first, outer)
-    geo_c, color_c = C.stages_opencl(sc, first, outer)
+    raw_n = S._splat_first_numpy(sc)
+    first = S._dilate_first(sc, raw_n)
+    layers_n = S._splat_opacity_numpy(sc, first)
+    cum = S._deep_cumulative(layers_n)
+    geo_n, color_n = S._shade_numpy(sc, first, cum)
+    raw_c, layers_c, geo_c, color_c = C.stages_opencl(sc, first, cum)
+    np.testing.assert_array_equal(raw_c, raw_n)
+    assert np.isfinite(raw_n).sum() > 100 and layers_n.sum() > 0
+    np.testing.assert_allclose(layers_c, layers_n, atol=len(sc.light_cams))
     np.testing.assert_allclose(geo_c, geo_n, rtol=1e-5, atol=1e-4)
     np.testing.assert_allclose(color_c, color_n, rtol=1e-4, atol=1e-5)
     assert np.ptp(color_n[:-1, 0]) > 0.05  # the shading varies
