@@ -33,9 +33,6 @@ def gabor_kernels(orientations: int, sigma: float, wavelength: float, gamma: flo
     return kernels, hair.astype(np.float32)
 
 
-_BINOMIAL = np.array([0.25, 0.5, 0.25], np.float32)
-
-
 def _bank(image: np.ndarray, kernels: list, hair: np.ndarray, pool: bool, progress=None) -> tuple[np.ndarray, np.ndarray]:
     """Strongest orientation and response spread of every pixel. The running argmax keeps the
     orientation index in the low mantissa bits of the (non-negative) response, so one
@@ -49,18 +46,20 @@ def _bank(image: np.ndarray, kernels: list, hair: np.ndarray, pool: bool, progre
     best = np.zeros(shape, np.int32)
     s1 = np.zeros(shape, np.float32)
     s2 = np.zeros(shape, np.float32)
+    sq = np.empty(shape, np.float32)
     for i, k in enumerate(kernels):
         r = cv2.filter2D(image, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)
-        if pool > 0:
+        if pool:
             # even filters vanish a quarter wavelength off a hair's centre; pooling the energy
-            # over about a pixel fills that gap
+            # over the 3 x 3 neighbourhood fills that gap
             cv2.multiply(r, r, dst=r)
-            cv2.sepFilter2D(r, -1, _BINOMIAL, _BINOMIAL, dst=r, borderType=cv2.BORDER_REFLECT)
+            cv2.boxFilter(r, -1, (3, 3), dst=r, normalize=True, borderType=cv2.BORDER_REFLECT)
             cv2.sqrt(r, dst=r)
         else:
             np.abs(r, out=r)
-        cv2.accumulate(r, s1)
-        cv2.accumulateSquare(r, s2)
+        np.add(s1, r, out=s1)
+        np.multiply(r, r, out=sq)
+        np.add(s2, sq, out=s2)
         key = r.view(np.int32)
         np.bitwise_and(key, ~low, out=key)
         np.bitwise_or(key, np.int32(i), out=key)
