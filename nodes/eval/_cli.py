@@ -50,7 +50,7 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     details: dict = {}
-    metrics = strand_metrics(pred, truth, segment_length=args.segment_length, neighbours=args.neighbours,
+    metrics = strand_metrics(pred, truth, segment_length=args.segment_length, backend=args.backend,
                              head=head, shell=shell, details=details)
     metrics["pred"]["file"] = str(args.pred)
     metrics["truth"]["file"] = str(args.truth)
@@ -90,7 +90,8 @@ def register_command(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="FILE", help="write the metrics as JSON (hairgraph.eval/1)")
     p.add_argument("--report", metavar="DIR", help="write the HTML report (figures, renders, metrics.json)")
     p.add_argument("--segment-length", type=_positive, default=1.0, help="resampling segment length, mm (1)")
-    p.add_argument("--neighbours", type=int, default=8, help="nearest neighbours tested per point (8)")
+    p.add_argument("--backend", choices=("auto", "numpy", "opencl"), default="auto",
+                   help="point matching: OpenCL grid scan where available (auto), or SciPy KD-tree")
     p.add_argument("--head", metavar="MESH", help="head mesh: counts predicted points inside it")
     p.add_argument("--shell", metavar="MESH", help="hair shell mesh: counts predicted points outside it")
     p.add_argument("--data-units", choices=("m", "cm", "mm"), default="m",

@@ -3,9 +3,10 @@
 Both strand sets are resampled to the same segment length and sampled as points with unit
 directions (each vertex but the tip, direction to the next vertex). A point is matched at
 (d, theta) when the other set has a point within d whose direction differs by at most
-theta: signed (direction matters, root to tip) or unsigned (|cos|). Matching queries the
-k nearest neighbours within the largest d in a SciPy KD-tree once per side and tests every
-threshold and both variants on them at once, vectorised.
+theta: signed (direction matters, root to tip) or unsigned (|cos|). Matching is exact: every
+reference point within the largest d is considered (a SciPy KD-tree ball query, or an
+OpenCL grid scan on millions of points), and every threshold and both variants are tested
+on them at once.
 
 Beyond the contract's precision / recall / F1 and strand consistency, :func:`strand_metrics`
 reports what the paper claims qualitatively (§6.3, figure 11): the orientation error on the
@@ -31,7 +32,6 @@ __all__ = ["DEFAULT_THRESHOLDS", "Samples", "sample_strands", "match_samples", "
 #: (distance mm, angle degrees) pairs of contracts.md.
 DEFAULT_THRESHOLDS: tuple[tuple[float, float], ...] = ((2.0, 20.0), (3.0, 30.0), (4.0, 40.0), (4.0, 90.0))
 VARIANTS = ("signed", "unsigned")
-_CHUNK = 400_000  # query points per KD-tree call: bounds the (chunk, k) neighbour arrays
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,73 +71,90 @@ def sample_strands(strands: Strands, segment_length: float = 1.0) -> Samples:
     return Samples(pts[start], d / length[:, None], strand, len(counts))
 
 
-def _tree(samples: Samples):
-    from scipy.spatial import cKDTree
-    # unbalanced, uncompact: several times faster to build on millions of points, queries alike
-    return cKDTree(samples.positions, leafsize=32, balanced_tree=False, compact_nodes=False)
-
-
 def match_samples(query: Samples, ref: Samples, thresholds: Sequence[tuple[float, float]] = DEFAULT_THRESHOLDS, *,
-                  neighbours: int = 8, tree=None) -> dict:
-    """Match every query point against the reference points.
+                  want_strand: bool = True, backend: str = "auto") -> dict:
+    """Match every query point against the reference points, exactly.
 
     Parameters
     ----------
     query, ref : Samples
     thresholds : sequence of (distance mm, angle deg)
-    neighbours : int
-        k: the nearest reference points (within the largest distance) tested per query.
-    tree : scipy.spatial.cKDTree, optional
-        A tree over ``ref.positions`` to reuse.
+    want_strand : bool
+        Also return the strand of each point's nearest passing reference point.
+    backend : {"auto", "numpy", "opencl"}
+        NumPy: a SciPy KD-tree ball query per point (all reference points within the
+        largest distance), tested vectorised; OpenCL: a uniform grid scanned per point,
+        skipping cells farther than any answer could still improve (see ``match.cl``).
+        Both give the same answer (up to float32 rounding at a threshold's boundary).
 
     Returns
     -------
     dict
         ``matched`` (T, 2, M) bool (threshold, variant signed/unsigned, point);
-        ``strand`` (T, 2, M) int64, the reference strand of the nearest passing neighbour
-        (-1 if none); ``nearest_distance`` (M,) and ``nearest_cos`` (M,) of the nearest
-        reference point (inf / nan when none lies within the largest distance).
-
-    Notes
-    -----
-    Exact whenever a point has fewer than k reference points within d; where more lie
-    within d, only the k nearest are tested (a crossing strand closer than every
-    well-aligned one can hide a match), which at 1 mm sampling and k = 8 is rare.
+        ``strand`` (T, 2, M) int32, the reference strand of the nearest passing point
+        (-1 if none; None unless ``want_strand``); ``nearest_distance`` (M,) and
+        ``nearest_cos`` (M,) of the nearest reference point of any direction (inf / nan
+        when none lies within the largest distance).
     """
+    from .._opencl import resolve_backend
+    thresholds = tuple((float(d), float(a)) for d, a in thresholds)
     T, M = len(thresholds), len(query)
-    matched = np.zeros((T, 2, M), bool)
-    strand = np.full((T, 2, M), -1, np.int64)
-    nearest_distance = np.full(M, np.inf)
-    nearest_cos = np.full(M, np.nan)
     if M == 0 or len(ref) == 0:
-        return dict(matched=matched, strand=strand, nearest_distance=nearest_distance, nearest_cos=nearest_cos)
-    if tree is None:
-        tree = _tree(ref)
-    k = max(1, min(int(neighbours), len(ref)))
+        return dict(matched=np.zeros((T, 2, M), bool),
+                    strand=np.full((T, 2, M), -1, np.int32) if want_strand else None,
+                    nearest_distance=np.full(M, np.inf), nearest_cos=np.full(M, np.nan))
+    if resolve_backend(backend, "eval.strands") == "opencl":
+        from ._match_cl import match_opencl
+        return match_opencl(query, ref, thresholds, want_strand=want_strand)
+    return _match_numpy(query, ref, thresholds, want_strand=want_strand)
+
+
+def _match_numpy(query: Samples, ref: Samples, thresholds, *, want_strand: bool) -> dict:
+    from scipy.spatial import cKDTree
+    T, M = len(thresholds), len(query)
     d_max = max(d for d, _ in thresholds)
-    cos_t = np.cos(np.radians([a for _, a in thresholds]))
-    dist_t = np.array([d for d, _ in thresholds], np.float64)
-    ref_dir = ref.directions.astype(np.float32)
-    for lo in range(0, M, _CHUNK):
-        hi = min(lo + _CHUNK, M)
-        dist, idx = tree.query(query.positions[lo:hi], k=k, distance_upper_bound=d_max * (1 + 1e-12), workers=-1)
-        dist = dist.reshape(hi - lo, k)
-        idx = idx.reshape(hi - lo, k)
-        found = idx < len(ref)
-        idx_c = np.where(found, idx, 0)
-        cos = np.einsum("mkc,mc->mk", ref_dir[idx_c], query.directions[lo:hi].astype(np.float32))
-        nearest_distance[lo:hi] = dist[:, 0]
-        nearest_cos[lo:hi] = np.where(found[:, 0], cos[:, 0], np.nan)
-        ref_strand = ref.strand[idx_c]
+    dist2_t = np.array([d * d for d, _ in thresholds], np.float32)
+    cos_t = np.cos(np.radians([a for _, a in thresholds])).astype(np.float32)
+    qpos = query.positions.astype(np.float32)
+    qdir = query.directions.astype(np.float32)
+    rpos = ref.positions.astype(np.float32)
+    rdir = ref.directions.astype(np.float32)
+    rstrand = ref.strand.astype(np.int32)
+    tree = cKDTree(rpos.astype(np.float64), leafsize=32, balanced_tree=False, compact_nodes=False)
+    matched = np.zeros((T, 2, M), bool)
+    strand = np.full((T, 2, M), -1, np.int32) if want_strand else None
+    nearest_d2 = np.full(M, np.inf, np.float32)
+    nearest_cos = np.full(M, np.nan, np.float32)
+    chunk = 20_000
+    for lo in range(0, M, chunk):
+        hi = min(lo + chunk, M)
+        lists = tree.query_ball_point(qpos[lo:hi].astype(np.float64), r=d_max * (1 + 1e-6), workers=-1)
+        lengths = np.fromiter((len(x) for x in lists), np.int64, len(lists))
+        if lengths.sum() == 0:
+            continue
+        j = np.concatenate([np.asarray(x, np.int64) for x in lists])
+        qi = np.repeat(np.arange(lo, hi), lengths)
+        diff = rpos[j] - qpos[qi]
+        d2 = np.einsum("pc,pc->p", diff, diff)
+        keep = d2 <= np.float32(d_max * d_max)
+        j, qi, d2 = j[keep], qi[keep], d2[keep]
+        cs = np.einsum("pc,pc->p", rdir[j], qdir[qi])
+        # sort pairs by (query, distance): the first pair of a query passing a test is its nearest
+        order = np.lexsort((d2, qi))
+        j, qi, d2, cs = j[order], qi[order], d2[order], cs[order]
+        first = np.r_[True, qi[1:] != qi[:-1]]
+        nearest_d2[qi[first]] = d2[first]
+        nearest_cos[qi[first]] = cs[first]
         for t in range(T):
-            near = found & (dist <= dist_t[t])
-            for v, c in enumerate((cos, np.abs(cos))):
-                ok = near & (c >= cos_t[t] - 1e-6)  # 90 deg: cos 6e-17 must accept perpendicular
-                any_ok = ok.any(axis=1)
-                first = np.argmax(ok, axis=1)  # neighbours come sorted by distance
-                matched[t, v, lo:hi] = any_ok
-                strand[t, v, lo:hi] = np.where(any_ok, ref_strand[np.arange(hi - lo), first], -1)
-    return dict(matched=matched, strand=strand, nearest_distance=nearest_distance, nearest_cos=nearest_cos)
+            within = d2 <= dist2_t[t]
+            for v, c in enumerate((cs, np.abs(cs))):
+                ok = within & (c >= cos_t[t])
+                q_ok, idx = np.unique(qi[ok], return_index=True)
+                matched[t, v, q_ok] = True
+                if want_strand:
+                    strand[t, v, q_ok] = rstrand[j[ok][idx]]
+    return dict(matched=matched, strand=strand, nearest_distance=np.sqrt(nearest_d2.astype(np.float64)),
+                nearest_cos=nearest_cos.astype(np.float64))
 
 
 def _consistency(truth: Samples, matched: np.ndarray, pred_strand: np.ndarray) -> tuple[float | None, int]:
@@ -288,7 +305,7 @@ def _angles(cos: np.ndarray) -> dict:
 
 
 def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0,
-                   thresholds: Sequence[tuple[float, float]] = DEFAULT_THRESHOLDS, neighbours: int = 8,
+                   thresholds: Sequence[tuple[float, float]] = DEFAULT_THRESHOLDS, backend: str = "auto",
                    head: Mesh | None = None, shell: Mesh | None = None, grid: VoxelGrid | None = None,
                    voxel_size: float = 2.0, density_block: int = 3, surface_depth: float = 5.0,
                    region_metrics: bool = True, details: dict | None = None) -> dict:
@@ -302,8 +319,8 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
         Both sets are resampled to this segment length (mm) before sampling.
     thresholds : sequence of (float, float)
         (distance mm, angle degrees) pairs; contracts.md's by default.
-    neighbours : int
-        Nearest neighbours tested per point (see :func:`match_samples`).
+    backend : {"auto", "numpy", "opencl"}
+        Matching implementation (see :func:`match_samples`); the results agree.
     head, shell : Mesh, optional
         Enable "points inside the head" and "points outside the shell", and shape the hair
         region (inside the shell, outside the head).
@@ -340,10 +357,8 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
     thresholds = tuple((float(d), float(a)) for d, a in thresholds)
     ps = sample_strands(pred, segment_length)
     ts = sample_strands(truth, segment_length)
-    pred_tree = _tree(ps) if len(ps) else None
-    truth_tree = _tree(ts) if len(ts) else None
-    prec = match_samples(ps, ts, thresholds, neighbours=neighbours, tree=truth_tree)
-    rec = match_samples(ts, ps, thresholds, neighbours=neighbours, tree=pred_tree)
+    prec = match_samples(ps, ts, thresholds, want_strand=False, backend=backend)
+    rec = match_samples(ts, ps, thresholds, want_strand=True, backend=backend)
     rows = []
     for t, (d, a) in enumerate(thresholds):
         row = {"distance_mm": d, "angle_deg": a}
@@ -357,7 +372,6 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
     out = {
         "format": "hairgraph.eval/1",
         "segment_length_mm": float(segment_length),
-        "neighbours": int(neighbours),
         "pred": {"strands": len(pred), "points": len(ps)},
         "truth": {"strands": len(truth), "points": len(ts)},
         "thresholds": rows,

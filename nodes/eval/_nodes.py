@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, NamedTuple
+from typing import Annotated, Literal, NamedTuple
 
 from hairgraph import Context, Files, NodeError, Range, node
 
@@ -22,11 +22,11 @@ class EvalOutputs(NamedTuple):
 def strands(pred: Strands, truth: Strands, head: Mesh | None = None, shell: Mesh | None = None,
             grid: VoxelGrid | None = None, capture: Capture | None = None, *,
             segment_length: Annotated[float, Range(0, None, exclusive_min=True)] = 1.0,
-            neighbours: Annotated[int, Range(1, 256)] = 8,
             voxel_size: Annotated[float, Range(0, None, exclusive_min=True)] = 2.0,
             surface_depth: Annotated[float, Range(0, None, exclusive_min=True)] = 5.0,
             renders: bool = True,
             render_width: Annotated[int, Range(32, 4096)] = 384,
+            backend: Literal["auto", "numpy", "opencl"] = "auto",
             ctx: Context) -> EvalOutputs:
     """Strand accuracy of a prediction against ground truth, with a report.
 
@@ -46,8 +46,6 @@ def strands(pred: Strands, truth: Strands, head: Mesh | None = None, shell: Mesh
         Optional: the report renders prediction and truth from its cameras (and its head).
     segment_length : float
         Both sets are resampled to this segment length (mm).
-    neighbours : int
-        Nearest neighbours tested per point when matching.
     voxel_size : float
         Voxel edge (mm) of the hair-region grid (depth, coverage; density on 3 x 3 x 3 blocks).
     surface_depth : float
@@ -56,6 +54,8 @@ def strands(pred: Strands, truth: Strands, head: Mesh | None = None, shell: Mesh
         Render prediction and truth side by side in the report.
     render_width : int
         Width (pixels) of each render.
+    backend : str
+        Point matching: SciPy KD-tree (numpy) or a grid scan in OpenCL; the same answers.
 
     Returns
     -------
@@ -78,7 +78,7 @@ def strands(pred: Strands, truth: Strands, head: Mesh | None = None, shell: Mesh
         raise NodeError("the ground truth has no strands", input="truth")
     ctx.progress(0, 2, "matching strands")
     details: dict = {}
-    metrics = strand_metrics(pred, truth, segment_length=segment_length, neighbours=neighbours, head=head,
+    metrics = strand_metrics(pred, truth, segment_length=segment_length, backend=backend, head=head,
                              shell=shell, grid=grid, voxel_size=voxel_size, surface_depth=surface_depth,
                              details=details)
     ctx.progress(1, 2, "drawing the report")

@@ -24,6 +24,14 @@ def lines(n_x: int = 6, n_z: int = 5, length: float = 60.0, spacing: float = 10.
                    np.arange(S, dtype=np.int32), np.ones(S, np.int32))
 
 
+def _backends():
+    from hairgraph.nodes import _opencl
+    return ["numpy", "opencl"] if _opencl.available() else ["numpy"]
+
+
+BACKENDS = _backends()
+
+
 def values(m: dict, variant: str, key: str) -> list[float]:
     return [r[variant][key] for r in m["thresholds"]]
 
@@ -37,8 +45,9 @@ def test_sampling_is_every_vertex_but_the_tip_at_the_segment_length():
     assert len(half) == 30
 
 
-def test_identical_sets_score_one():
-    m = strand_metrics(lines(), lines())
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_identical_sets_score_one(backend):
+    m = strand_metrics(lines(), lines(), backend=backend)
     for variant in ("signed", "unsigned"):
         for key in ("precision", "recall", "f1", "consistency"):
             assert values(m, variant, key) == [1.0] * 4
@@ -46,8 +55,9 @@ def test_identical_sets_score_one():
     assert m["surface_orientation"]["signed"]["median_deg"] == pytest.approx(0.0, abs=1e-3)
 
 
-def test_a_3mm_shift_fails_at_2mm_and_passes_at_4mm():
-    m = strand_metrics(lines(shift=(3.0, 0, 0)), lines())
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_3mm_shift_fails_at_2mm_and_passes_at_4mm(backend):
+    m = strand_metrics(lines(shift=(3.0, 0, 0)), lines(), backend=backend)
     for variant in ("signed", "unsigned"):
         for key in ("precision", "recall", "f1"):
             got = values(m, variant, key)
@@ -55,8 +65,9 @@ def test_a_3mm_shift_fails_at_2mm_and_passes_at_4mm():
             assert got[2] == 1.0 and got[3] == 1.0, (variant, key, got)
 
 
-def test_reversed_strands_score_zero_signed_and_one_unsigned():
-    m = strand_metrics(lines(reverse=True), lines())
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_reversed_strands_score_zero_signed_and_one_unsigned(backend):
+    m = strand_metrics(lines(reverse=True), lines(), backend=backend)
     for key in ("precision", "recall", "f1"):
         assert values(m, "signed", key) == [0.0] * 4  # even at 90 deg: reversed is 180 deg off
         assert values(m, "unsigned", key) == [1.0] * 4
@@ -66,23 +77,25 @@ def test_reversed_strands_score_zero_signed_and_one_unsigned():
     assert so["unsigned"]["median_deg"] == pytest.approx(0.0, abs=1e-3)
 
 
-def test_subsets_give_the_expected_precision_and_recall():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_subsets_give_the_expected_precision_and_recall(backend):
     truth = lines(n_x=6, n_z=5)  # 30 strands of equal length
     keep = np.arange(30) < 12  # the first 12 strands
     o = truth.offsets
     pts = np.concatenate([truth.points[o[i]:o[i + 1]] for i in np.flatnonzero(keep)])
     pred = Strands(pts, truth.counts[keep], truth.follicle_ids[keep], truth.layers[keep])
-    m = strand_metrics(pred, truth)
+    m = strand_metrics(pred, truth, backend=backend)
     assert values(m, "signed", "precision") == [1.0] * 4
     assert values(m, "signed", "recall") == pytest.approx([12 / 30] * 4)
     assert values(m, "unsigned", "f1") == pytest.approx([2 * 0.4 / 1.4] * 4)
     # and the other way round
-    m = strand_metrics(truth, pred)
+    m = strand_metrics(truth, pred, backend=backend)
     assert values(m, "signed", "precision") == pytest.approx([0.4] * 4)
     assert values(m, "signed", "recall") == [1.0] * 4
 
 
-def test_a_strand_split_in_two_halves_its_consistency():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_strand_split_in_two_halves_its_consistency(backend):
     truth = lines(n_x=3, n_z=1, points=61)
     o = truth.offsets
     parts, counts = [], []
@@ -91,7 +104,7 @@ def test_a_strand_split_in_two_halves_its_consistency():
         parts += [s[:31], s[30:]]  # two predicted strands of 30 mm each
         counts += [31, 31]
     pred = Strands(np.concatenate(parts), np.array(counts, np.int32), np.zeros(6, np.int32), np.zeros(6, np.int32))
-    m = strand_metrics(pred, truth)
+    m = strand_metrics(pred, truth, backend=backend)
     assert values(m, "signed", "precision") == [1.0] * 4
     assert values(m, "signed", "recall") == [1.0] * 4
     cons = values(m, "signed", "consistency")
@@ -163,3 +176,36 @@ def test_empty_prediction_is_zero_recall_and_undefined_precision():
     m = strand_metrics(empty, truth)
     assert values(m, "signed", "precision") == [None] * 4
     assert values(m, "signed", "recall") == [0.0] * 4
+
+
+def test_numpy_and_opencl_matching_agree_on_random_hair():
+    from hairgraph.nodes import _opencl
+    from hairgraph.nodes.eval import match_samples
+
+    if not _opencl.available():
+        pytest.skip("no OpenCL device")
+    rng = np.random.default_rng(7)
+
+    def random_hair(n):
+        counts = rng.integers(5, 40, n)
+        roots = rng.uniform(-15, 15, (n, 3))
+        steps = rng.normal(size=(int(counts.sum()), 3)) * 0.6 + np.array([0, -1.0, 0])
+        start = np.repeat(np.cumsum(counts) - counts, counts)
+        pts = np.cumsum(steps, axis=0)
+        pts = pts - pts[start] + np.repeat(roots, counts, axis=0)
+        return Strands(pts.astype(np.float32), counts.astype(np.int32), np.arange(n, dtype=np.int32),
+                       np.ones(n, np.int32))
+
+    pred, truth = sample_strands(random_hair(300)), sample_strands(random_hair(250))
+    thresholds = DEFAULT_THRESHOLDS + ((1.0, 10.0),)
+    a = match_samples(pred, truth, thresholds, backend="numpy")
+    b = match_samples(pred, truth, thresholds, backend="opencl")
+    assert 0.05 < a["matched"].mean() < 0.95  # a mix of matched and unmatched points
+    agree = a["matched"] == b["matched"]
+    assert agree.mean() > 0.9999, agree.mean()  # float32 rounding at a boundary at most
+    both = a["matched"] & b["matched"]
+    assert (a["strand"][both] == b["strand"][both]).mean() > 0.999
+    finite = np.isfinite(a["nearest_distance"])
+    np.testing.assert_array_equal(finite, np.isfinite(b["nearest_distance"]))
+    np.testing.assert_allclose(a["nearest_distance"][finite], b["nearest_distance"][finite], atol=1e-4)
+    np.testing.assert_allclose(a["nearest_cos"][finite], b["nearest_cos"][finite], atol=1e-5)
