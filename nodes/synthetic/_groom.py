@@ -140,16 +140,18 @@ def grow_groom(head: HeadModel, parting: np.ndarray, *, count: int = 23000, leng
         wave = amp * np.minimum(arc / 40.0, 1.0)[:, None] * np.cos(2 * np.pi * arc / wavelength + phase)[:, None]
         turn = np.clip(step / 6.0, 0.05, 0.6)[:, None]
         d = _unit(d + turn * (want - d) + wave * side * turn + jitter[i])
-        q = p + step[:, None] * d
-        # keep outside the head by the ramped offset, then restore the segment length
-        sq, nq = field.normal(q)
-        q = q + np.maximum(target - sq, 0.0)[:, None] * nq
+        q0 = p + step[:, None] * d
+        # keep outside the head by the ramped offset, then restore the segment length; the
+        # field at the moved point is taken to first order (one lookup per step), and the
+        # final pass below corrects what that misses
+        s, n = field.normal(q0)
+        q = q0 + np.maximum(target - s, 0.0)[:, None] * n
         d = _unit(q - p)
         q = p + step[:, None] * d
-        s, n = field.normal(q)
+        s = s + np.einsum("ij,ij->i", q - q0, n)
         push = np.maximum(clearance - s, 0.0)
         q = q + push[:, None] * n
-        s = s + push  # the field and its normal at q, to first order, for the next step
+        s = s + push
         pts[i] = q
         arc += step
         p = q
@@ -168,12 +170,14 @@ def grow_groom(head: HeadModel, parting: np.ndarray, *, count: int = 23000, leng
 
 
 def _final_clearance(field: GridField, points: np.ndarray, clearance: float) -> np.ndarray:
+    """Push the (few) points nearer the head than ``clearance`` back out along the normal."""
+    bad = np.flatnonzero(field.sample(points, gradient=False) < clearance)
     for _ in range(4):
-        s, n = field.normal(points)
-        bad = s < clearance
-        if not bad.any():
+        if len(bad) == 0:
             break
-        points[bad] += (clearance - s[bad] + 1e-3)[:, None] * n[bad]
+        s, n = field.normal(points[bad])
+        points[bad] += np.maximum(clearance - s + 1e-3, 0.0)[:, None] * n
+        bad = bad[field.sample(points[bad], gradient=False) < clearance]
     return points
 
 
