@@ -33,7 +33,8 @@ def gabor_kernels(orientations: int, sigma: float, wavelength: float, gamma: flo
     return kernels, hair.astype(np.float32)
 
 
-def _bank(image: np.ndarray, kernels: list, hair: np.ndarray, pool: bool, progress=None) -> tuple[np.ndarray, np.ndarray]:
+def _bank(image: np.ndarray, kernels: list, hair: np.ndarray, pool: bool,
+          progress=None) -> tuple[np.ndarray, np.ndarray]:
     """Strongest orientation and response spread of every pixel. The running argmax keeps the
     orientation index in the low mantissa bits of the (non-negative) response, so one
     integer maximum updates value and index together."""

@@ -111,7 +111,8 @@ def prewitt_edges(image: Image, mask: Image | None = None, *,
     m = image_mask(mask, gray.shape)
     e = edges_of(gray, m, tolerance=tolerance, one_sided=one_sided, mask_margin=mask_margin)
     name = _stem(image, "image")
-    return EdgeOutputs(Image(e[..., None], "linear", image.source), Files.from_mapping({f"edges/{name}.png": _debug.gray_png(e)}))
+    debug = Files.from_mapping({f"edges/{name}.png": _debug.gray_png(e)})
+    return EdgeOutputs(Image(e[..., None], "linear", image.source), debug)
 
 
 @node("image.ptile_threshold", version=1)
@@ -233,7 +234,8 @@ def remove_crossings(binary: Image, *, ctx: Context) -> BinaryOutputs:
     b = _binary_of(binary, "binary")
     out = split(b)
     name = _stem(binary, "image")
-    return BinaryOutputs(mask_image(out, binary.source), Files.from_mapping({f"crossings/{name}.png": _debug.binary_png(out)}))
+    debug = Files.from_mapping({f"crossings/{name}.png": _debug.binary_png(out)})
+    return BinaryOutputs(mask_image(out, binary.source), debug)
 
 
 @node("image.remove_small_regions", version=1)
@@ -268,7 +270,8 @@ def remove_small_regions(binary: Image, *, theta: Annotated[int, Range(0, None)]
     b = _binary_of(binary, "binary")
     out = remove_small(b, theta)
     name = _stem(binary, "image")
-    return BinaryOutputs(mask_image(out, binary.source), Files.from_mapping({f"small/{name}.png": _debug.binary_png(out)}))
+    debug = Files.from_mapping({f"small/{name}.png": _debug.binary_png(out)})
+    return BinaryOutputs(mask_image(out, binary.source), debug)
 
 
 def _tangents(points: np.ndarray, counts: np.ndarray) -> np.ndarray:
