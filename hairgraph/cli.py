@@ -324,7 +324,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``hairgraph`` console script; returns the exit code."""
+    """Entry point of the ``hairgraph`` console script; returns the exit code.
+
+    Called with no arguments (the console script, ``python -m hairgraph``), it leaves the
+    process with :func:`os._exit` once everything is written and flushed: some native
+    libraries the nodes load abort in their exit-time destructors after being used from
+    worker threads (pymeshlab's bundled GnuTLS does), which would turn a finished run into
+    exit status 134.
+    """
+    code = _main(argv)
+    if argv is None:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            logging.shutdown()
+            os._exit(code)
+    return code
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
