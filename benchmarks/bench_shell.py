@@ -1,8 +1,8 @@
 """Benchmark: how well each shell reconstruction recovers a known hair shell from traces.
 
-Traces run from the crown to the rim of an ellipsoidal cap (80 x 105 x 95 mm semi-axes,
-hairline high at the forehead, low at the nape), 1 cm apart at the rim, points 1 mm apart
-along them, with 0 to 1 mm of Gaussian scanner noise. For both methods it prints the
+Traces on an ellipsoidal cap (80 x 105 x 95 mm semi-axes, hairline high at the forehead,
+low at the nape), 1 cm apart: meridians from the crown to the rim, or horizontal sections;
+points 1 mm apart along them, with 0 to 1 mm of Gaussian scanner noise. For both methods it prints the
 distance from the rebuilt surface to the true one and back (mean and 95th percentile, mm;
 targets: mean < 1, p95 < 3) and the median run time. Run: ``python benchmarks/bench_shell.py``.
 """
@@ -19,9 +19,11 @@ from hairgraph.nodes.shell._reference import ellipsoid_cap, surface_distances
 
 
 def main(repeats: int = 3) -> None:
-    print(f"{'noise':>5}  {'method':<8}  {'rebuilt->true mean/p95':>22}  {'true->rebuilt mean/p95':>22}  {'median s':>8}")
-    for noise in (0.0, 0.3, 0.5, 1.0):
-        truth, traces = ellipsoid_cap(spacing=10.0, step=1.0, noise=noise, seed=0)
+    print(f"{'traces':<9}  {'noise':>5}  {'method':<8}  {'rebuilt->true mean/p95':>22}  "
+          f"{'true->rebuilt mean/p95':>22}  {'median s':>8}")
+    for layout, noise in [("meridians", 0.0), ("meridians", 0.3), ("meridians", 0.5), ("meridians", 1.0),
+                          ("sections", 0.0), ("sections", 0.5)]:
+        truth, traces = ellipsoid_cap(spacing=10.0, step=1.0, noise=noise, seed=0, layout=layout)
         for method in ("poisson", "sections"):
             times = []
             for _ in range(repeats):
@@ -29,9 +31,8 @@ def main(repeats: int = 3) -> None:
                 shell = reconstruct_shell(traces, method=method)
                 times.append(time.perf_counter() - t)
             a, b = surface_distances(shell, truth, count=20000)
-            print(f"{noise:5.1f}  {method:<8}  {a.mean():10.3f} /{np.percentile(a, 95):7.3f}    "
+            print(f"{layout:<9}  {noise:5.1f}  {method:<8}  {a.mean():10.3f} /{np.percentile(a, 95):7.3f}    "
                   f"{b.mean():10.3f} /{np.percentile(b, 95):7.3f}    {statistics.median(times):8.2f}")
-    print(f"({len(traces)} traces, {sum(len(t) for t in traces)} points)")
 
 
 if __name__ == "__main__":

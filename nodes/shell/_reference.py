@@ -25,17 +25,19 @@ def _cap_point(t: np.ndarray, phi: np.ndarray, front: float, back: float) -> np.
                                _RADII[2] * np.sin(theta) * np.cos(phi)], -1)
 
 
-def ellipsoid_cap(*, spacing: float = 10.0, step: float = 1.0,
+def ellipsoid_cap(*, spacing: float = 10.0, step: float = 1.0, layout: str = "meridians",
                   front_deg: float = 70.0, back_deg: float = 115.0, resolution: float = 0.7,
                   noise: float = 0.0, seed: int = 0) -> tuple[Mesh, list[np.ndarray]]:
     """An ellipsoidal hair cap over a head (80 x 105 x 95 mm semi-axes, Y up, face +Z) and
     traces on it.
 
-    Traces run from the crown down to the rim (meridians), as hair falls from the crown, ``spacing`` mm apart at the rim and closer above, so that no point of
-    the cap is farther than ``spacing / 2`` from a trace. Points are ``step`` mm apart along
-    each trace, with
-    optional Gaussian ``noise`` (mm). The true surface comes back as a fine mesh (edges of
-    about ``resolution`` mm), wound outward.
+    ``layout="meridians"``: traces run from the crown down to the rim, as hair falls from
+    the crown, ``spacing`` mm apart at the rim and closer above; ``"sections"``: traces
+    are horizontal sections of the cap, at most ``spacing`` mm apart along the surface (as
+    the paper cuts its scans and synthetic.capture traces its shells). Either way no point
+    of the cap is farther than about ``spacing / 2`` from a trace. Points are ``step`` mm
+    apart along each trace, with optional Gaussian ``noise`` (mm). The true surface comes
+    back as a fine mesh (edges of about ``resolution`` mm), wound outward.
     """
     from ..mesh import mesh_from_arrays
 
@@ -59,13 +61,33 @@ def ellipsoid_cap(*, spacing: float = 10.0, step: float = 1.0,
         truth = mesh_from_arrays(verts, faces[:, ::-1])
 
     traces = []
-    rim = _cap_point(np.ones(4096), np.arange(4096) * 2 * np.pi / 4096, front, back)
-    perimeter = np.sum(np.linalg.norm(np.diff(np.r_[rim, rim[:1]], axis=0), axis=1))
-    n = int(np.ceil(perimeter / spacing))
-    for k in range(n):
-        ph = 2 * np.pi * (k + 0.5) / n
-        dense = _cap_point(np.linspace(0, 1, 2000), np.full(2000, ph), front, back)
-        traces.append(_resample_by_arclength(dense, step))
+    if layout == "meridians":
+        rim = _cap_point(np.ones(4096), np.arange(4096) * 2 * np.pi / 4096, front, back)
+        perimeter = np.sum(np.linalg.norm(np.diff(np.r_[rim, rim[:1]], axis=0), axis=1))
+        n = int(np.ceil(perimeter / spacing))
+        for k in range(n):
+            ph = 2 * np.pi * (k + 0.5) / n
+            dense = _cap_point(np.linspace(0, 1, 2000), np.full(2000, ph), front, back)
+            traces.append(_resample_by_arclength(dense, step))
+    elif layout == "sections":
+        # horizontal sections (as synthetic.capture traces its shells), spaced so that
+        # consecutive ones are at most `spacing` apart along the surface, open at the face
+        phi = np.linspace(-np.pi, np.pi, 8192, endpoint=False)
+        for theta in np.arange(0.5, back / (spacing / _RADII.max())) * (spacing / _RADII.max()):
+            q = np.stack([_RADII[0] * np.sin(theta) * np.sin(phi), np.full_like(phi, _RADII[1] * np.cos(theta)),
+                          _RADII[2] * np.sin(theta) * np.cos(phi)], 1) + _CENTER
+            inside = theta <= _theta_max(phi, front, back)
+            if inside.all():
+                traces.append(_resample_by_arclength(np.r_[q, q[:1]], step)[:-1])
+            elif inside.any():
+                start = int(np.argmin(inside))
+                order = np.roll(np.arange(len(phi)), -start)
+                edges = np.flatnonzero(np.diff(np.r_[0, inside[order].astype(int), 0]))
+                for a, b in zip(edges[::2], edges[1::2]):
+                    if b - a > 10:
+                        traces.append(_resample_by_arclength(q[order[a:b]], step))
+    else:
+        raise ValueError(f"unknown trace layout {layout!r}: 'meridians' or 'sections'")
     if noise > 0:
         traces = [tr + rng.normal(0, noise, tr.shape) for tr in traces]
     return truth, traces

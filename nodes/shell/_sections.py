@@ -89,7 +89,8 @@ def section_shell(traces: list[np.ndarray], *, center=None, section_step: float 
                   max_gap: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Vertices and faces of the shell through the traces, from horizontal sections.
 
-    Every plane y = const, ``section_step`` mm apart, cuts the traces in a set of points;
+    Every plane y = const, ``section_step`` mm apart, cuts the traces in a set of points (a
+    trace that lies in a horizontal plane is a section of its own, at its height);
     around the vertical axis through ``center`` (default: the centre of the best fitting
     sphere) each section is a curve r(phi), interpolated by a cubic spline through its
     points (periodic when the section goes all the way round; open where two neighbouring
@@ -103,11 +104,35 @@ def section_shell(traces: list[np.ndarray], *, center=None, section_step: float 
     gap = 3.0 * spacing if max_gap is None else float(max_gap)
     c = fit_sphere_center(pts) if center is None else np.asarray(center, np.float64)
     y_lo, y_hi = min(t[:, 1].min() for t in traces), max(t[:, 1].max() for t in traces)
-    levels = np.arange(np.ceil(y_lo / section_step) * section_step, y_hi, section_step)
+    # a trace lying in a horizontal plane is a section already (at its own height); the
+    # others are cut by planes section_step apart
+    # (flat: a height spread, noise included, under a quarter step or 2% of its width)
+    flat = [np.std(t[:, 1]) < max(0.25 * section_step, 0.02 * np.ptp(t[:, [0, 2]], axis=0).max()) for t in traces]
+    sloped = [t for t, f in zip(traces, flat) if not f]
+    grid_levels = np.arange(np.ceil(y_lo / section_step) * section_step, y_hi, section_step)
+    lev, xz = _crossings(sloped, grid_levels) if sloped else (np.zeros(0, np.int64), np.zeros((0, 2)))
+    ys, lev_parts, xz_parts = [grid_levels], [lev], [xz]
+    for t, f in zip(traces, flat):
+        if f:
+            dense, _ = resample_traces([t], 0.5 * edge)
+            lev_parts.append(np.full(len(dense), len(np.concatenate(ys))))
+            ys.append([t[:, 1].mean()])
+            xz_parts.append(dense[:, [0, 2]])
+    levels = np.concatenate(ys)
+    lev, xz = np.concatenate(lev_parts), np.concatenate(xz_parts)
+    # sort the levels (merging those within a tenth of a step) and keep those with points
+    order = np.argsort(levels, kind="stable")
+    rank = np.empty(len(levels), np.int64)
+    rank[order] = np.arange(len(levels))
+    sorted_y = levels[order]
+    group = np.r_[0, np.cumsum(np.diff(sorted_y) > 0.1 * section_step)]
+    lev = group[rank[lev]]
+    used = np.unique(lev)
+    levels = np.array([sorted_y[group == g].mean() for g in used])
+    lev = np.searchsorted(used, lev)
     if len(levels) < 2:
         raise NodeError(f"the traces span {y_hi - y_lo:.1f} mm in height: too little for sections "
                         f"{section_step} mm apart", input="traces")
-    lev, xz = _crossings(traces, levels)
     d = xz - c[[0, 2]]
     phi_all = np.arctan2(d[:, 0], d[:, 1])
     r_all = np.hypot(d[:, 0], d[:, 1])
@@ -159,7 +184,8 @@ def section_shell(traces: list[np.ndarray], *, center=None, section_step: float 
         apex = np.array([verts[ring, 0].mean(), top[1], verts[ring, 2].mean()])
         verts = np.concatenate([verts, apex[None]])
         apex_id = len(verts) - 1
-        faces = np.concatenate([faces, np.stack([ring, np.roll(ring, -1), np.full(len(ring), apex_id)], 1)])
+        # wound as the grid's triangles below the ring (which use the ring's edges j -> j+1)
+        faces = np.concatenate([faces, np.stack([np.roll(ring, -1), ring, np.full(len(ring), apex_id)], 1)])
     tri = verts[faces]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     if np.sum(n * (tri.mean(axis=1) - c)) < 0:

@@ -31,12 +31,19 @@ def assert_outward(shell):
     n = shell.face_normals()
     radial = tri.mean(axis=1) - np.array([0.0, 10.0, 5.0])
     radial /= np.linalg.norm(radial, axis=1, keepdims=True)
-    assert np.mean(np.sum(n * radial, axis=1) > 0.5) > 0.99
+    assert np.mean(np.sum(n * radial, axis=1) > 0.5) > 0.995
+    assert np.all(np.sum(n * radial, axis=1) > -0.5)
 
 
+@pytest.fixture(scope="module")
+def sectioned_cap():
+    return ellipsoid_cap(spacing=10.0, step=1.0, layout="sections")
+
+
+@pytest.mark.parametrize("layout", ["meridians", "sections"])
 @pytest.mark.parametrize("method", ["poisson", "sections"])
-def test_rebuilds_the_cap_within_targets(cap, method):
-    truth, traces = cap
+def test_rebuilds_the_cap_within_targets(cap, sectioned_cap, layout, method):
+    truth, traces = cap if layout == "meridians" else sectioned_cap
     shell = reconstruct_shell(traces, method=method, depth=6)
     mean_rt, p95_rt, mean_tr, p95_tr = errors(shell, truth)
     # targets: mean < 1 mm, 95th percentile < 3 mm, both ways (both methods do far better)
