@@ -334,7 +334,7 @@ def extract_strokes(binary: Image, photo: Image | None = None, *, view: str = ""
     return StrokeOutputs(st, Files.from_mapping({f"strokes/{name}.jpg": _debug.encode_jpeg(over)}))
 
 
-@node("image.strokes", version=1)
+@node("image.strokes", version=2)
 def strokes(capture: Capture, shell: Mesh | None = None, *,
             tolerance: Annotated[float, Range(0.0, 1.0)] = DEFAULT_TOLERANCE,
             mask_margin: Annotated[int, Range(0, None)] = DEFAULT_MARGIN,
@@ -374,9 +374,9 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
     -------
     StrokeOutputs
         ``strokes``: Strokes2D over all views (unoriented; flow.orient_strokes orients them
-        from the parting). ``debug``: per view ``<view>/mask.png``, ``edges.png``,
+        from the parting). ``debug``: per view ``seed/<view>/mask.png``, ``edges.png``,
         ``binary.png``, ``thin.png``, ``split.png``, ``strokes.jpg`` (coloured by
-        orientation over the photo) and ``<view>/stats.json`` (t, counts, density).
+        orientation over the photo) and ``seed/<view>/stats.json`` (t, counts, density).
 
     Notes
     -----
@@ -415,16 +415,16 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
                  "density": float(st.counts.sum()) / max(area, 1)}
         ctx.log.info("view %s: %d strokes, %d stroke pixels, t = %.4f", view.name, len(st.counts),
                      int(st.counts.sum()), st.threshold)
-        files[f"{view.name}/stats.json"] = json.dumps(stats, indent=1).encode()
+        files[f"seed/{view.name}/stats.json"] = json.dumps(stats, indent=1).encode()
         if debug:
-            files[f"{view.name}/mask.png"] = _debug.binary_png(mask)
-            files[f"{view.name}/edges.png"] = _debug.gray_png(st.edges)
-            files[f"{view.name}/binary.png"] = _debug.binary_png(st.binary)
-            files[f"{view.name}/thin.png"] = _debug.binary_png(st.skeleton)
-            files[f"{view.name}/split.png"] = _debug.binary_png(st.kept)
+            files[f"seed/{view.name}/mask.png"] = _debug.binary_png(mask)
+            files[f"seed/{view.name}/edges.png"] = _debug.gray_png(st.edges)
+            files[f"seed/{view.name}/binary.png"] = _debug.binary_png(st.binary)
+            files[f"seed/{view.name}/thin.png"] = _debug.binary_png(st.skeleton)
+            files[f"seed/{view.name}/split.png"] = _debug.binary_png(st.kept)
             over = _debug.stroke_overlay(st.points, _tangents(st.points, st.counts), mask.shape, oriented=False,
                                          photo=view.image.pixels)
-            files[f"{view.name}/strokes.jpg"] = _debug.encode_jpeg(over)
+            files[f"seed/{view.name}/strokes.jpg"] = _debug.encode_jpeg(over)
     ctx.progress(len(capture.views), len(capture.views), "strokes: done")
     out = Strokes2D(names, _cat(all_points, (0, 2), np.float32), _cat(all_counts, (0,), np.int32),
                     _cat(all_views, (0,), np.int32), np.ones(int(sum(len(c) for c in all_counts)), np.float32), False)

@@ -36,7 +36,7 @@ def relative_confidence(confidence: np.ndarray, quantile: float = 99.0) -> np.nd
     return np.clip(confidence / max(float(np.percentile(nz, quantile)), 1e-12), 0, 1).astype(np.float32)
 
 
-@node("image.gabor_orientation", version=1)
+@node("image.gabor_orientation", version=2)
 def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
                       orientations: Annotated[int, Range(2, 1024)] = 180,
                       sigma: Annotated[float, Range(0.3, None)] = 2.0,
@@ -77,8 +77,8 @@ def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
     OrientationOutputs
         ``orientation``: OrientationMap (angles in [0, pi), 0 = +u, pi/2 = +v; confidence =
         standard deviation of the filter responses over the orientations, 0 outside the
-        mask). ``debug``: per view ``<view>/orientation.jpg`` (hue = twice the angle,
-        brightness = confidence), ``<view>/confidence.png``, ``<view>/stats.json``.
+        mask). ``debug``: per view ``gabor/<view>/orientation.jpg`` (hue = twice the angle,
+        brightness = confidence), ``gabor/<view>/confidence.png`` and ``stats.json``.
 
     Notes
     -----
@@ -113,16 +113,16 @@ def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
         nz = c[mask] if mask.any() else np.zeros(1)
         stats = {"view": view.name, "mask_pixels": int(mask.sum()), "confidence_median": float(np.median(nz)),
                  "confidence_p99": float(np.percentile(nz, 99))}
-        files[f"{view.name}/stats.json"] = json.dumps(stats, indent=1).encode()
+        files[f"gabor/{view.name}/stats.json"] = json.dumps(stats, indent=1).encode()
         if debug:
-            files[f"{view.name}/orientation.jpg"] = _debug.encode_jpeg(_debug.orientation_rgb(a, c))
-            files[f"{view.name}/confidence.png"] = _debug.gray_png(c)
+            files[f"gabor/{view.name}/orientation.jpg"] = _debug.encode_jpeg(_debug.orientation_rgb(a, c))
+            files[f"gabor/{view.name}/confidence.png"] = _debug.gray_png(c)
     ctx.progress(nv, nv, "gabor: done")
     om = OrientationMap(tuple(v.name for v in capture.views), tuple(angles), tuple(confs))
     return OrientationOutputs(om, Files.from_mapping(files))
 
 
-@node("image.orientation_samples", version=1)
+@node("image.orientation_samples", version=2)
 def orientation_samples(orientation: OrientationMap, capture: Capture, shell: Mesh | None = None, *,
                         spacing: Annotated[int, Range(1, None)] = 4,
                         min_confidence: Annotated[float, Range(0.0, 1.0)] = 0.2,
@@ -152,7 +152,7 @@ def orientation_samples(orientation: OrientationMap, capture: Capture, shell: Me
     SampleOutputs
         ``samples``: Strokes2D of two-point strokes centred on the grid points, running away
         from the parting (``oriented = True``), weighted by relative confidence (0..1);
-        ``debug``: ``<view>/samples.jpg`` (hue = direction).
+        ``debug``: ``samples/<view>.jpg`` (hue = direction).
 
     Notes
     -----
@@ -211,7 +211,7 @@ def orientation_samples(orientation: OrientationMap, capture: Capture, shell: Me
             sel = np.flatnonzero(samples.view_index == i)
             view = capture.view(name)
             img = _debug.photo_background(view.image.pixels, (view.image.height, view.image.width))
-            files[f"{name}/samples.jpg"] = _debug.encode_jpeg(_draw_segments(img, samples.points[off[sel]],
+            files[f"samples/{name}.jpg"] = _debug.encode_jpeg(_draw_segments(img, samples.points[off[sel]],
                                                                              samples.points[off[sel] + 1]))
     return SampleOutputs(samples, Files.from_mapping(files))
 

@@ -61,7 +61,7 @@ def test_hair_strokes_are_dense_and_coherent(astronaut):
     density = st.counts.sum() / hair.sum()
     # the wall, binarised at the threshold the hair's P-tile chose (P-tile alone adapts to any
     # region and would find its faintest texture)
-    t = json.loads(dict(files.items())["front/stats.json"])["threshold"]
+    t = json.loads(dict(files.items())["seed/front/stats.json"])["threshold"]
     wall_st = strokes(astronaut(wall), threshold=t, debug=False).strokes
     wall_density = wall_st.counts.sum() / wall.sum()
 

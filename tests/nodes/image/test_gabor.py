@@ -87,10 +87,10 @@ def test_mask_crop_and_debug(synth):
     # cropping to the mask gives the same values as filtering the whole picture
     a_full, c_full = gabor_orientation_map(gray, orientations=16)
     assert np.allclose(c[mask], c_full[mask], rtol=1e-3, atol=1e-5)
-    assert set(out.debug.names) == {"side/orientation.jpg", "side/confidence.png", "side/stats.json"}
+    assert set(out.debug.names) == {"gabor/side/orientation.jpg", "gabor/side/confidence.png", "gabor/side/stats.json"}
     blobs = dict(out.debug.items())
-    assert json.loads(blobs["side/stats.json"])["mask_pixels"] == int(mask.sum())
-    jpg = cv2.imdecode(np.frombuffer(blobs["side/orientation.jpg"], np.uint8), cv2.IMREAD_COLOR)
+    assert json.loads(blobs["gabor/side/stats.json"])["mask_pixels"] == int(mask.sum())
+    jpg = cv2.imdecode(np.frombuffer(blobs["gabor/side/orientation.jpg"], np.uint8), cv2.IMREAD_COLOR)
     far = ~cv2.dilate(mask.astype(np.uint8), np.ones((17, 17), np.uint8)).astype(bool)
     assert jpg.shape == (90, 110, 3) and jpg[far].mean() < 2 and jpg[mask].mean() > 40
 
@@ -111,7 +111,7 @@ def test_samples_run_away_from_the_parting(synth):
     radial = 0.5 * (a + b) - np.array([cx, cy])
     assert np.mean(((b - a) * radial).sum(axis=1) > 0) >= 0.99
     assert s.weights.min() >= 0 and s.weights.max() <= 1
-    assert out.debug.names == ("top/samples.jpg",)
+    assert out.debug.names == ("samples/top.jpg",)
     # fewer samples with a higher confidence floor, none above every confidence
     conf2 = conf * np.linspace(0, 1, w, dtype=np.float32)[None, :]
     few = orientation_samples(OrientationMap(("top",), (ang,), (conf2,)), cap, min_confidence=0.5, debug=False)

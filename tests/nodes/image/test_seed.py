@@ -65,19 +65,19 @@ def test_debug_files_and_stats(synth):
     out = strokes(synth.single_view_capture(gray, mask, name="front"))
     names = set(out.debug.names)
     for f in ("mask.png", "edges.png", "binary.png", "thin.png", "split.png", "strokes.jpg", "stats.json"):
-        assert f"front/{f}" in names
+        assert f"seed/front/{f}" in names
     blobs = dict(out.debug.items())
-    stats = json.loads(blobs["front/stats.json"])
+    stats = json.loads(blobs["seed/front/stats.json"])
     assert stats["stroke_pixels"] == int(out.strokes.counts.sum())
     assert stats["mask_pixels"] == int(mask.sum())
-    overlay = cv2.imdecode(np.frombuffer(blobs["front/strokes.jpg"], np.uint8), cv2.IMREAD_COLOR)
+    overlay = cv2.imdecode(np.frombuffer(blobs["seed/front/strokes.jpg"], np.uint8), cv2.IMREAD_COLOR)
     assert overlay.shape == (64, 80, 3)
     # strokes stay inside the (eroded) mask
     p = out.strokes.points.astype(int)
     assert mask[p[:, 1], p[:, 0]].all()
     # the fixed paper threshold is honoured
     fixed = strokes(synth.single_view_capture(gray, mask), threshold=40 / 255, debug=False)
-    assert json.loads(dict(fixed.debug.items())["front/stats.json"])["threshold_8bit"] == pytest.approx(40)
+    assert json.loads(dict(fixed.debug.items())["seed/front/stats.json"])["threshold_8bit"] == pytest.approx(40)
 
 
 def box_mesh(lo, hi):
@@ -110,5 +110,5 @@ def test_mask_from_the_shell_silhouette(synth):
     assert len(p) > 500
     assert (p[:, 0] >= u0 - 1).all() and (p[:, 0] <= u1 + 1).all()
     assert (p[:, 1] >= v0 - 1).all() and (p[:, 1] <= v1 + 1).all()
-    mask_png = cv2.imdecode(np.frombuffer(dict(out.debug.items())["front/mask.png"], np.uint8), cv2.IMREAD_GRAYSCALE)
+    mask_png = cv2.imdecode(np.frombuffer(dict(out.debug.items())["seed/front/mask.png"], np.uint8), cv2.IMREAD_GRAYSCALE)
     assert 0.2 < (mask_png > 0).mean() < 0.9
