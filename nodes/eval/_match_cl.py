@@ -21,7 +21,7 @@ def match_opencl(query, ref, thresholds, *, want_strand: bool) -> dict:
     d_max = max(d for d, _ in thresholds)
     qpos = np.ascontiguousarray(query.positions, np.float32)
     qdir = np.ascontiguousarray(query.directions, np.float32)
-    rpos = ref.positions.astype(np.float32)
+    rpos = np.asarray(ref.positions, np.float32)
     # cells of half the largest distance: each point scans at most 5^3 cells, most skipped
     lo = np.minimum(qpos.min(axis=0), rpos.min(axis=0)).astype(np.float64) - d_max
     hi = np.maximum(qpos.max(axis=0), rpos.max(axis=0)).astype(np.float64) + d_max
@@ -36,7 +36,7 @@ def match_opencl(query, ref, thresholds, *, want_strand: bool) -> dict:
     start = np.zeros(int(np.prod(dims)) + 1, np.int32)
     np.cumsum(np.bincount(cell_id, minlength=int(np.prod(dims))), out=start[1:])
     rpos_s = np.ascontiguousarray(rpos[order])
-    rdir_s = np.ascontiguousarray(ref.directions[order], np.float32)
+    rdir_s = np.ascontiguousarray(np.asarray(ref.directions, np.float32)[order])
     rstrand_s = np.ascontiguousarray(ref.strand[order], np.int32)
     dist2 = np.array([d * d for d, _ in thresholds], np.float32)
     cos_t = (np.cos(np.radians([a for _, a in thresholds])) - 1e-6).astype(np.float32)
@@ -64,7 +64,7 @@ def match_opencl(query, ref, thresholds, *, want_strand: bool) -> dict:
         return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
 
     bits = np.empty(M, np.uint32)
-    strand = np.empty((M, T, 2), np.int32) if want_strand else np.empty(1, np.int32)
+    strand = np.empty((T, 2, M), np.int32) if want_strand else np.empty(1, np.int32)
     near_d2 = np.empty(M, np.float32)
     near_cos = np.empty(M, np.float32)
     b_bits = cl.Buffer(ctx, mf.WRITE_ONLY, bits.nbytes)
@@ -84,5 +84,5 @@ def match_opencl(query, ref, thresholds, *, want_strand: bool) -> dict:
     queue.finish()
     shifts = (2 * np.arange(T)[:, None] + np.arange(2)[None, :]).astype(np.uint32)  # (T, 2)
     matched = ((bits[None, None, :] >> shifts[:, :, None]) & 1).astype(bool)
-    return dict(matched=matched, strand=np.ascontiguousarray(strand.transpose(1, 2, 0)) if want_strand else None,
+    return dict(matched=matched, strand=strand if want_strand else None,
                 nearest_distance=np.sqrt(near_d2.astype(np.float64)), nearest_cos=near_cos.astype(np.float64))

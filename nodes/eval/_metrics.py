@@ -36,8 +36,8 @@ VARIANTS = ("signed", "unsigned")
 
 @dataclasses.dataclass(frozen=True)
 class Samples:
-    """Strand points with unit directions: positions (M, 3) float64, directions (M, 3)
-    float64, the strand of each point (M,) int64, and the number of strands."""
+    """Strand points with unit directions: positions (M, 3) float32 mm, directions (M, 3)
+    float32, the strand of each point (M,) int64, and the number of strands."""
 
     positions: np.ndarray
     directions: np.ndarray
@@ -55,7 +55,7 @@ def sample_strands(strands: Strands, segment_length: float = 1.0) -> Samples:
 
     counts = np.asarray(strands.counts, np.int64)
     if len(counts) == 0 or counts.sum() == 0:
-        return Samples(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64), len(counts))
+        return Samples(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32), np.zeros(0, np.int64), len(counts))
     pts, new_counts, _ = resample_polylines(np.asarray(strands.points, np.float64), counts,
                                             segment_length=float(segment_length))
     new_counts = np.asarray(new_counts, np.int64)
@@ -64,11 +64,11 @@ def sample_strands(strands: Strands, segment_length: float = 1.0) -> Samples:
     is_tip[offsets[1:][new_counts > 0] - 1] = True
     start = np.flatnonzero(~is_tip)
     d = pts[start + 1] - pts[start]
-    length = np.linalg.norm(d, axis=1)
+    length = np.sqrt(np.einsum("pc,pc->p", d, d))
     keep = length > 1e-9
     start, d, length = start[keep], d[keep], length[keep]
     strand = np.repeat(np.arange(len(new_counts), dtype=np.int64), new_counts)[start]
-    return Samples(pts[start], d / length[:, None], strand, len(counts))
+    return Samples(pts[start].astype(np.float32), (d / length[:, None]).astype(np.float32), strand, len(counts))
 
 
 def match_samples(query: Samples, ref: Samples, thresholds: Sequence[tuple[float, float]] = DEFAULT_THRESHOLDS, *,
@@ -203,8 +203,9 @@ class RegionGrid:
 
     def index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Voxel indices (N, 3) of points and whether each lies inside the grid."""
-        idx = np.floor((np.asarray(points, np.float64) - self.origin) / self.edge + 0.5).astype(np.int64)
-        inside = np.all((idx >= 0) & (idx < np.array(self.region.shape)), axis=1)
+        p = np.asarray(points, np.float32)
+        idx = np.floor((p - self.origin.astype(np.float32)) * np.float32(1.0 / self.edge) + np.float32(0.5)).astype(np.int32)
+        inside = np.all((idx >= 0) & (idx < np.array(self.region.shape, np.int32)), axis=1)
         return idx, inside
 
     def lookup(self, volume: np.ndarray, points: np.ndarray, fill=0):
@@ -217,8 +218,9 @@ class RegionGrid:
     def counts(self, points: np.ndarray) -> np.ndarray:
         """Points per voxel (X, Y, Z) int64 (points outside the grid ignored)."""
         idx, inside = self.index(points)
-        i = idx[inside]
-        flat = np.ravel_multi_index((i[:, 0], i[:, 1], i[:, 2]), self.region.shape)
+        i = idx[inside].astype(np.int64)
+        X, Y, Z = self.region.shape
+        flat = (i[:, 0] * Y + i[:, 1]) * Z + i[:, 2]
         return np.bincount(flat, minlength=self.region.size).reshape(self.region.shape)
 
 
@@ -282,10 +284,10 @@ def _cv(values: np.ndarray) -> float | None:
     return float(values.std() / values.mean())
 
 
-def _density_cv(region: RegionGrid, mask: np.ndarray, points: np.ndarray, block: int) -> float | None:
+def _density_cv(mask: np.ndarray, point_counts: np.ndarray, block: int) -> float | None:
     """CV of points per unit volume over blocks of block^3 voxels, counting only each
     block's voxels inside ``mask`` and only blocks at least half inside."""
-    counts = np.where(mask, region.counts(points), 0)
+    counts = np.where(mask, point_counts, 0)
     X, Y, Z = (int(math.ceil(s / block)) * block for s in mask.shape)
     pad = [(0, X - mask.shape[0]), (0, Y - mask.shape[1]), (0, Z - mask.shape[2])]
     c = np.pad(counts, pad).reshape(X // block, block, Y // block, block, Z // block, block).sum(axis=(1, 3, 5))
@@ -365,7 +367,11 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
         for v, variant in enumerate(VARIANTS):
             p = _ratio(prec["matched"][t, v].sum(), len(ps))
             r = _ratio(rec["matched"][t, v].sum(), len(ts))
-            cons, n_cons = _consistency(ts, rec["matched"][t, v], rec["strand"][t, v])
+            if v == 1 and np.array_equal(rec["matched"][t, 0], rec["matched"][t, 1]) and np.array_equal(
+                    rec["strand"][t, 0], rec["strand"][t, 1]):
+                cons, n_cons = row["signed"]["consistency"], row["signed"]["consistency_strands"]
+            else:
+                cons, n_cons = _consistency(ts, rec["matched"][t, v], rec["strand"][t, v])
             row[variant] = {"precision": p, "recall": r, "f1": _f1(p, r), "consistency": cons,
                             "consistency_strands": n_cons}
         rows.append(row)
@@ -395,17 +401,17 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
         **_angles(rec["nearest_cos"][near]),
     }
     interior = region.region & (region.depth > surface_depth)
+    pred_counts = region.counts(ps.positions)
+    truth_counts = region.counts(ts.positions)
     out["density"] = {
         "voxel_mm": float(voxel_size * density_block),
         "region": region.source,
-        "pred_cv": _density_cv(region, region.region, ps.positions, density_block),
-        "truth_cv": _density_cv(region, region.region, ts.positions, density_block),
-        "pred_interior_cv": _density_cv(region, interior, ps.positions, density_block),
-        "truth_interior_cv": _density_cv(region, interior, ts.positions, density_block),
+        "pred_cv": _density_cv(region.region, pred_counts, density_block),
+        "truth_cv": _density_cv(region.region, truth_counts, density_block),
+        "pred_interior_cv": _density_cv(interior, pred_counts, density_block),
+        "truth_interior_cv": _density_cv(interior, truth_counts, density_block),
     }
     n_region = int(region.region.sum())
-    pred_counts = region.counts(ps.positions)
-    truth_counts = region.counts(ts.positions)
     out["coverage"] = {
         "voxel_mm": float(voxel_size), "region_voxels": n_region,
         "pred": _ratio(np.sum((pred_counts > 0) & region.region), n_region),

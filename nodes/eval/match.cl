@@ -22,7 +22,7 @@ __kernel void match_points(
     const int g0, const int g1, const int g2,
     const int m,
     __global uint *matched_bits,         // (M,): bit 2 t + v
-    __global int *matched_strand,        // (M, NT, 2) or unused when want_strand == 0
+    __global int *matched_strand,        // (NT, 2, M) or unused when want_strand == 0
     __global float *nearest_d2,          // (M,): INFINITY when none within D_MAX
     __global float *nearest_cos,         // (M,): NAN when none
     const int want_strand)
@@ -98,6 +98,6 @@ __kernel void match_points(
     nearest_d2[i] = near_found ? near_d2 : INFINITY;
     nearest_cos[i] = near_found ? near_cos : NAN;
     if (want_strand) {
-        for (int k = 0; k < 2 * NT; ++k) matched_strand[(size_t)i * 2 * NT + k] = best_strand[k];
+        for (int k = 0; k < 2 * NT; ++k) matched_strand[(size_t)k * m + i] = best_strand[k];
     }
 }
