@@ -464,6 +464,19 @@ class _Run:
                 self._state(nid, "skipped")
 
 
+def _report_value(value: Any) -> Any:
+    """A graph input value as the report shows it: JSON values as they are, paths as
+    strings, other port types by type and content hash."""
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    try:
+        return {"type": type_name(type(value)), "hash": content_hash(value)}
+    except Exception:  # a value the engine cannot hash is refused later with a clear error
+        return {"type": type_name(type(value))}
+
+
 def _resolve(graph: Graph, order: list[str], given: Mapping[str, Any], from_text: bool,
              input_base: pathlib.Path) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
     """Graph input values and every needed node's call parameters; GraphError if any is bad."""
@@ -632,6 +645,7 @@ def execute(graph: Graph | str | os.PathLike | Mapping[str, Any], inputs: Mappin
             "seconds": round(time.perf_counter() - t_start, 6), "jobs": executor.jobs,
             "cache": str(cache.root) if cache is not None else None,
             "out": str(pathlib.Path(out_dir).resolve()) if out_dir is not None else None,
+            "inputs": {n: _report_value(v) for n, v in input_values.items()},
             "nodes": run.reports, "outputs": output_report,
         }
         if run.failure is not None:

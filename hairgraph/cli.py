@@ -307,11 +307,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("cache", help="inspect or trim the cache", description="Inspect, clear or trim the cache.")
     p.add_argument("--cache", metavar="DIR", help="cache folder (default: $HAIRGRAPH_CACHE or the user cache dir)")
     csub = p.add_subparsers(dest="cache_command", metavar="ACTION", required=True)
-    c = csub.add_parser("info", help="location, entries, objects, size")
-    c.add_argument("--json", action="store_true")
-    csub.add_parser("clear", help="remove everything")
-    c = csub.add_parser("gc", help="evict least recently used entries down to a size")
-    c.add_argument("--max-size", type=_size_arg, required=True, metavar="SIZE", help="e.g. 500M, 20G")
+    info = csub.add_parser("info", help="location, entries, objects, size")
+    info.add_argument("--json", action="store_true")
+    clear = csub.add_parser("clear", help="remove everything")
+    gc = csub.add_parser("gc", help="evict least recently used entries down to a size")
+    gc.add_argument("--max-size", type=_size_arg, required=True, metavar="SIZE", help="e.g. 500M, 20G")
+    for c in (info, clear, gc):  # --cache also after the action: `hairgraph cache info --cache DIR`
+        c.add_argument("--cache", metavar="DIR", default=argparse.SUPPRESS, help="cache folder")
     p.set_defaults(func=cmd_cache)
 
     register_batch(sub)

@@ -37,7 +37,7 @@ def test_execute_writes_outputs_and_report(tmp_path, capsys):
     assert "value: 5.0" in out.out
     assert (tmp_path / "o" / "result.txt").read_text() == "5.0\n"
     rep = json.loads(report.read_text())
-    assert rep["status"] == "ok" and set(rep["nodes"]) == {"c", "s", "f"}
+    assert rep["status"] == "ok" and set(rep["nodes"]) == {"c", "s", "f"} and rep["inputs"] == {"k": 5.0}
     assert all({"cache_hit", "key", "seconds"} <= set(n) for n in rep["nodes"].values())
     assert cli.main(["execute", str(g), "-i", "k=5", "-s", "s.seconds=0.01", "-o", str(tmp_path / "o"),
                      "--cache", str(tmp_path / "c"), "--report", str(report), "-q"]) == 0
@@ -126,7 +126,7 @@ def test_cache_commands(tmp_path, capsys):
     assert "removed 3 entries, 2 objects" in capsys.readouterr().out
     assert cli.main(["cache", "--cache", c, "info", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["entries"] == 0
-    assert cli.main(["cache", "--cache", c, "clear"]) == 0
+    assert cli.main(["cache", "clear", "--cache", c]) == 0
     assert cli.main(["cache", "--cache", c, "gc", "--max-size", "lots"]) == 2
 
 
