@@ -36,10 +36,10 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
             width_mm: Annotated[float, Range(0, None, exclusive_min=True)] = 0.08,
             tip_width: Annotated[float, Range(0, 1)] = 0.5,
             opacity: Annotated[float, Range(0, 1)] = 0.9,
-            specular: tuple[float, float] = (0.22, 0.3),
-            exponents: tuple[float, float] = (180.0, 40.0),
+            specular: tuple[float, float] = (0.3, 0.3),
+            exponents: tuple[float, float] = (80.0, 20.0),
             shifts: tuple[float, float] = (-0.1, 0.12),
-            shadow_density: Annotated[float, Range(0, None)] = 0.3,
+            shadow_density: Annotated[float, Range(0, None)] = 1.0,
             skin_color: Color = (0.55, 0.36, 0.28),
             background: Color = (0.18, 0.18, 0.18),
             format: Literal["png", "exr"] = "png",
@@ -81,7 +81,8 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
     shifts : (float, float)
         Tangent shifts of the two highlights (negative: toward the root).
     shadow_density : float
-        Optical density of hair per mm (self-shadowing and ambient occlusion).
+        Optical density of hair for self-shadowing and ambient occlusion: light through
+        hair covering its path c times over is attenuated by exp(-shadow_density c).
     skin_color : (r, g, b)
         Linear head albedo.
     background : (r, g, b)

@@ -44,7 +44,7 @@ __all__ = ["render_strands", "DEFAULT_LIGHTS"]
 
 # (dx, dy, dz, intensity): direction toward the light; in camera space by default (x right,
 # y down, z forward): a key light above left in front, a fill from the right, a rim from behind.
-DEFAULT_LIGHTS = ((-0.45, -0.75, -0.5, 2.2), (0.8, -0.2, -0.55, 0.7), (0.1, -0.5, 0.85, 1.4))
+DEFAULT_LIGHTS = ((-0.45, -0.75, -0.5, 1.5), (0.8, -0.2, -0.55, 0.45), (0.1, -0.5, 0.85, 0.9))
 
 MAX_LIGHTS = 8
 TILE = 32  # pixels per tile side
@@ -129,7 +129,7 @@ def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Sce
     tint = np.exp(0.25 * cv * rng.standard_normal((S, 3)))
     info = np.empty((S, 4), f32)
     info[:, :3] = np.clip(base * (gain[:, None] * tint), 0.0, 1.0)
-    info[:, 3] = 0.5 * cv * rng.standard_normal(S)
+    info[:, 3] = 0.2 * cv * rng.standard_normal(S)
     phase = rng.uniform(0, 1, S).astype(f32)
 
     lights = np.asarray(p["lights"], np.float64).reshape(-1, 4)
@@ -541,22 +541,44 @@ def _map_visibility(sc: _Scene, first: np.ndarray, cum: np.ndarray, X: np.ndarra
     """Per light, the visibility of surface points X (the head): the hair's deep shadow and
     the head's own cast shadow (points lifted along their normals against shadow acne);
     and the mean hair transmittance (ambient occlusion)."""
+    from scipy.ndimage import gaussian_filter, minimum_filter
+
     out = []
     density = float(sc.shade["density"])
     ambient = np.zeros(len(X), f32)
+    # skin scatters light under hair: its shadows are soft, so look up maps blurred by ~2 cells
+    soft_first = np.empty_like(first)
+    soft_cum = np.empty_like(cum)
+    for cam, off in zip(sc.light_cams, sc.map_offsets):
+        n = cam.width * cam.height
+        soft_first[off:off + n] = minimum_filter(first[off:off + n].reshape(cam.height, cam.width), size=5,
+                                                 mode="nearest").ravel()
+        c = cum[off * (DEEP_LAYERS + 1):(off + n) * (DEEP_LAYERS + 1)].reshape(cam.height, cam.width, -1)
+        soft_cum[off * (DEEP_LAYERS + 1):(off + n) * (DEEP_LAYERS + 1)] = \
+            gaussian_filter(c, sigma=(2.0, 2.0, 0.0), mode="nearest").ravel()
+    first, cum = soft_first, soft_cum
     Xl = X + 1.5 * normals
     for cam, off in zip(sc.light_cams, sc.map_offsets):
         q = np.einsum("ij,kj->ik", Xl, cam.R) + cam.t
         u = cam.K[0, 0] * q[:, 0] / q[:, 2] + cam.K[0, 2]
         v = cam.K[0, 0] * q[:, 1] / q[:, 2] + cam.K[0, 2]
-        ix = np.clip(np.rint(u), 0, cam.width - 1).astype(np.int64)
-        iy = np.clip(np.rint(v), 0, cam.height - 1).astype(np.int64)
-        cell = off + iy * cam.width + ix
-        vis = np.exp(-density * _hair_optical(first, cum, cell, q[:, 2].astype(f32)).astype(np.float64))
+        z = q[:, 2].astype(f32)
+        # bilinear over the four nearest cells: skin shows soft shadow edges, not map cells
+        u0 = np.clip(np.floor(u), 0, cam.width - 2)
+        v0 = np.clip(np.floor(v), 0, cam.height - 2)
+        fu, fv = np.clip(u - u0, 0, 1), np.clip(v - v0, 0, 1)
+        optical = np.zeros(len(X))
+        head_vis = np.zeros(len(X))
+        for du, dv, wgt in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)), (0, 1, (1 - fu) * fv),
+                            (1, 1, fu * fv)):
+            cell = off + (v0.astype(np.int64) + dv) * cam.width + u0.astype(np.int64) + du
+            optical += wgt * _hair_optical(first, cum, cell, z)
+            with np.errstate(invalid="ignore"):
+                hd = sc.head_maps[cell].astype(np.float64)
+                head_vis += wgt * np.where(np.isfinite(hd), np.clip(1.0 - (q[:, 2] - hd - 1.0) / 2.0, 0, 1), 1.0)
+        vis = np.exp(-density * optical)
         ambient += vis.astype(f32)
-        with np.errstate(invalid="ignore"):
-            hd = sc.head_maps[cell].astype(np.float64)
-            vis = np.where(np.isfinite(hd), vis * np.clip(1.0 - (q[:, 2] - hd - 1.0) / 2.0, 0, 1), vis)
+        vis = vis * head_vis
         out.append(vis.astype(f32))
     return out, ambient / f32(len(sc.light_cams))
 
@@ -596,8 +618,8 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
                    hair_color=(0.20, 0.11, 0.055), color_variation: float = 0.25,
                    lights=DEFAULT_LIGHTS, light_space: str = "camera", ambient: float = 0.06,
                    width_mm: float = 0.08, tip_width: float = 0.5, opacity: float = 0.9,
-                   specular=(0.22, 0.3), exponents=(180.0, 40.0), shifts=(-0.1, 0.12),
-                   shadow_density: float = 0.3, shadow_cell: float = 1.0,
+                   specular=(0.3, 0.3), exponents=(80.0, 20.0), shifts=(-0.1, 0.12),
+                   shadow_density: float = 1.0, shadow_cell: float = 1.0,
                    skin_color=(0.55, 0.36, 0.28), background=(0.18, 0.18, 0.18), seed: int = 0,
                    backend: str = "auto") -> np.ndarray:
     """Render strands (and optionally the head) through a camera, as a linear RGBA image.
