@@ -391,8 +391,10 @@ class Graph:
         for nid, inst in self.nodes.items():
             spec = nodes_spec.get(inst.type)
             if spec is None:
-                from ._plugins import plugin_errors
+                from ._plugins import plugin_errors, plugins_loaded
                 broken = "".join(f"; node library {n!r} failed to load: {e}" for n, e in plugin_errors().items())
+                if not plugins_loaded():
+                    broken += "; node libraries are not loaded yet: call hairgraph.load_plugins() first"
                 problems.append(Problem(pointer("nodes", nid, "type"), f"unknown node type {inst.type!r}"
                                         + _suggest(inst.type, nodes_spec) + broken))
                 continue

@@ -60,6 +60,11 @@ def load_plugins(*, force: bool = False, strict: bool = False) -> list[str]:
     return names
 
 
+def plugins_loaded() -> bool:
+    """Whether :func:`load_plugins` has run in this process."""
+    return _loaded
+
+
 def plugin_errors() -> dict[str, str]:
     """Node libraries that failed to load in :func:`load_plugins`, with their errors."""
     return dict(_errors)

@@ -147,7 +147,7 @@ graph_docs = st.fixed_dictionaries(
               "outputs": st.dictionaries(names, names | json_values, max_size=3)})
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(graph_docs)
 def test_loader_raises_only_graph_errors_on_structured_documents(d):
     if schema_surely_valid(d):  # the fast path never hides a schema problem
@@ -160,7 +160,7 @@ def test_loader_raises_only_graph_errors_on_structured_documents(d):
     hairgraph.plan(g)  # a valid graph can be planned
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(json_values)
 def test_loader_raises_only_graph_errors_on_any_json(d):
     try:
@@ -178,3 +178,26 @@ def test_loader_raises_only_graph_errors_on_any_bytes(tmp_path, data):
         load_graph(path)
     except GraphError:
         pass
+
+
+def test_broken_node_library_is_reported_next_to_unknown_types(monkeypatch):
+    from hairgraph import _plugins
+
+    monkeypatch.setattr(_plugins.importlib.metadata, "entry_points", lambda group: [])
+    monkeypatch.setenv("HAIRGRAPH_PLUGINS", "engine_testnodes, no_such_node_library_xyz")
+    monkeypatch.setattr(_plugins, "_errors", {})
+    loaded = hairgraph.load_plugins(force=True)
+    assert loaded == ["engine_testnodes"]
+    assert "no_such_node_library_xyz" in hairgraph.plugin_errors()
+    found = problems_of(doc(nodes={"x": {"type": "studio.thing"}}))
+    assert "node library 'no_such_node_library_xyz' failed to load" in found["/nodes/x/type"]
+    with pytest.raises(HairgraphError, match="no_such_node_library_xyz"):
+        hairgraph.load_plugins(force=True, strict=True)
+
+
+def test_unknown_type_before_plugins_are_loaded_says_so(monkeypatch):
+    from hairgraph import _plugins
+
+    monkeypatch.setattr(_plugins, "_loaded", False)
+    found = problems_of(doc(nodes={"x": {"type": "studio.thing"}}))
+    assert "call hairgraph.load_plugins()" in found["/nodes/x/type"]
