@@ -167,7 +167,7 @@ def _fill_surface(idx: np.ndarray, vec: np.ndarray, ok: np.ndarray, shape: tuple
     return vec, ok, float(by_neighbours)
 
 
-@node("flow.propagate_inward", version=1)
+@node("flow.propagate_inward", version=2)
 def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
     """Fill every hair voxel with a flow, going inward from the surface one voxel shell at a time.
 
@@ -183,9 +183,11 @@ def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
 
     Notes
     -----
-    Paper §4.3: each voxel of the next shell inward (the empty hair voxels touching a filled
-    one, 26-neighbourhood) copies the vector of the filled neighbour that lies most nearly
-    along its outward normal N, i.e. the nearest outer voxel in the direction of the normal.
+    Paper §4.3: each voxel of the next shell inward (the empty hair voxels face-adjacent to
+    the last filled shell) copies the vector of the voxel one step along its outward normal N
+    (N rounded to a 26-neighbour), the nearest outer voxel in the direction of the normal,
+    when an outer shell filled it; otherwise that of the filled 26-neighbour most nearly
+    along N.
     Hair voxels no shell reaches (pockets cut off from every filled voxel) take the vector of
     the nearest filled voxel, so that at the end every hair voxel has w. Coverage is logged.
 
@@ -207,21 +209,33 @@ def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
     nrm_p = np.pad(np.asarray(grid.normals, np.float32), ((1, 1), (1, 1), (1, 1), (0, 0))).reshape(-1, 3)
     front = np.flatnonzero(def_p)
     total_hair = int(hair.sum())
+    six = np.array([ps[1] * ps[2], -ps[1] * ps[2], ps[2], -ps[2], 1, -1])
+    stride = np.array([ps[1] * ps[2], ps[2], 1])
+    unit = _UNIT.T.astype(np.float32)
+    mark = np.full(len(def_p), -1, np.int64)  # dedupes candidates without sorting
     shells = 0
     while len(front):
-        cand = np.unique((front[:, None] + offs[None, :]).reshape(-1))
-        cand = cand[hair_p[cand] & ~def_p[cand]]
-        if len(cand) == 0:
+        # the next shell inward: empty hair voxels face-adjacent to the last one
+        near = (front[:, None] + six[None, :]).reshape(-1)
+        near = near[hair_p[near] & ~def_p[near]]
+        if len(near) == 0:
             break
-        nb = cand[:, None] + offs[None, :]  # (m, 26)
-        filled = def_p[nb]
-        score = np.where(filled, nrm_p[cand] @ _UNIT.T, -np.inf)  # (m, 26): along N scores highest
-        best = np.argmax(score, axis=1)
-        vec_p[cand] = vec_p[nb[np.arange(len(cand)), best]]
+        mark[near] = np.arange(len(near))
+        cand = near[mark[near] == np.arange(len(near))]
+        n = nrm_p[cand]
+        # the voxel one step along the outward normal, when an outer shell filled it
+        src = cand + np.rint(n).astype(np.int64) @ stride
+        ok = def_p[src] & (src != cand)
+        rest = np.flatnonzero(~ok)
+        if len(rest):  # else the filled 26-neighbour most nearly along N
+            nb = cand[rest, None] + offs[None, :]
+            score = np.where(def_p[nb], n[rest] @ unit, -np.inf)
+            src[rest] = nb[np.arange(len(rest)), np.argmax(score, axis=1)]
+        vec_p[cand] = vec_p[src]
         def_p[cand] = True  # all at once: a shell copies only from the shells outside it
         front = cand
         shells += 1
-        ctx.progress(int(def_p.sum()), total_hair, f"shell {shells}")
+        ctx.progress(shells, None, f"shell {shells} inward")
     defined = def_p.reshape(ps)[1:-1, 1:-1, 1:-1] & hair
     vectors = vec_p.reshape(ps + (3,))[1:-1, 1:-1, 1:-1].copy()
     reached = defined.sum()

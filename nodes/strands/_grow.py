@@ -19,7 +19,7 @@ import numpy as np
 from hairgraph import Context, NodeError, Range, node
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, FlowField, Follicles, Strands
 
-__all__ = ["grow", "grow_layers", "alpha_candidates", "turn_table"]
+__all__ = ["grow", "grow_layers", "alpha_candidates", "alpha_table"]
 
 IN_REGION = np.uint8(1)
 HEAD = np.uint8(2)
@@ -33,19 +33,18 @@ _PARAMS_DTYPE = np.dtype([
 
 def alpha_candidates(alpha_min: float, alpha_max: float, steps: int) -> np.ndarray:
     """The alphas of eq 9 tried at each step, largest first (float32); the first one whose
-    next point stays inside the region wins. They are evenly spaced in the angle atan(alpha)
-    between u and the tangent plane, from atan(alpha_max) down to atan(alpha_min), so the
-    turn is resolved equally finely at every slope."""
+    next point stays inside the region wins. They are evenly spaced in atan(alpha) (the angle
+    between u and the tangent plane when w is perpendicular to N), from atan(alpha_max) down
+    to atan(alpha_min), so the turn is resolved equally finely at every slope."""
     if steps == 1:
         return np.array([alpha_max], np.float32)
     return np.tan(np.linspace(np.arctan(alpha_max), np.arctan(alpha_min), steps)).astype(np.float32)
 
 
-def turn_table(alphas: np.ndarray, step: float) -> np.ndarray:
-    """Per candidate (d cos theta, d sin theta) float32, theta = atan(alpha): the step
-    d u = d (cos theta t + sin theta N) for a unit tangent t and the unit normal N."""
-    theta = np.arctan(np.asarray(alphas, np.float64))
-    return np.stack([step * np.cos(theta), step * np.sin(theta)], axis=1).astype(np.float32)
+def alpha_table(alphas: np.ndarray) -> np.ndarray:
+    """Per candidate (alpha, 2 alpha, alpha^2), float32, as both backends use them."""
+    a = np.asarray(alphas, np.float32)
+    return np.stack([a, a + a, a * a], axis=1)
 
 
 class _Volume:
@@ -80,7 +79,7 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]  # the kernel's order
 
 
-def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, turn: np.ndarray, step: np.float32,
+def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: np.float32,
                       max_steps: int, follow: bool) -> tuple[np.ndarray, np.ndarray]:
     n = len(roots)
     points = np.zeros((n, max_steps + 1, 3), np.float32)
@@ -121,27 +120,28 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, turn: np.ndarray, step: n
         # flow phase, eq 9: the largest alpha whose next point stays inside the region
         pending = np.flatnonzero((phase[active] == 1) & ~moved)
         pp, wp, np_ = p[pending], w[pending], nrm[pending]
-        wn = _dot(wp, np_)
-        t = wp - wn[:, None] * np_
-        tt = _dot(t, t)
-        has_t = tt > 0
-        t[has_t] = t[has_t] * (one / np.sqrt(tt[has_t]))[:, None]
-        todo = np.flatnonzero(has_t)
-        for c, sn in turn:
+        ww, wn, nn = _dot(wp, wp), _dot(wp, np_), _dot(np_, np_)
+        todo = np.arange(len(pending))
+        for alpha, twice, squared in table:
             if len(todo) == 0:
                 break
-            qa = pp[todo] + (c * t[todo] + sn * np_[todo])
+            l2 = (ww[todo] + twice * wn[todo]) + squared * nn[todo]
+            good = l2 > 0
+            t = todo[good]
+            sc = step / np.sqrt(l2[good])
+            qa = pp[t] + sc[:, None] * (wp[t] + alpha * np_[t])
             vq = vol.voxel_of(qa)
             ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & IN_REGION) != 0)
-            q[pending[todo[ok]]] = qa[ok]
-            moved[pending[todo[ok]]] = True
-            todo = todo[~ok]
-        if follow:
-            ww = _dot(wp, wp)
-            rest = np.flatnonzero(~moved[pending] & (ww > 0))
-            sc = step / np.sqrt(ww[rest])
-            q[pending[rest]] = pp[rest] + sc[:, None] * wp[rest]
-            moved[pending[rest]] = True
+            q[pending[t[ok]]] = qa[ok]
+            moved[pending[t[ok]]] = True
+            done = np.zeros(len(pending), bool)
+            done[t[ok]] = True
+            todo = todo[~done[todo]]
+        if follow and len(todo):
+            t = todo[ww[todo] > 0]
+            sc = step / np.sqrt(ww[t])
+            q[pending[t]] = pp[t] + sc[:, None] * wp[t]
+            moved[pending[t]] = True
         go = active[moved]
         pos[go] = q[moved]
         points[go, counts[go]] = q[moved]
@@ -167,7 +167,7 @@ def _mark_used_numpy(vol: _Volume, points: np.ndarray, counts: np.ndarray) -> No
 
 
 class _OpenCLGrower:
-    def __init__(self, vol: _Volume, turn: np.ndarray, step: np.float32, max_steps: int, follow: bool):
+    def __init__(self, vol: _Volume, table: np.ndarray, step: np.float32, max_steps: int, follow: bool):
         import pyopencl as cl
 
         from hairgraph.nodes import _opencl
@@ -184,7 +184,7 @@ class _OpenCLGrower:
         self.state = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=vol.state)
         self.voxels = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                 hostbuf=np.ascontiguousarray(np.concatenate([vol.flow, vol.normals], axis=1)))
-        self.turn = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(turn, np.float32))
+        self.alphas = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(table, np.float32))
         params = np.zeros((), _PARAMS_DTYPE)
         params["ie"] = vol.inv_edge
         params["c0x"], params["c0y"], params["c0z"] = vol.c0
@@ -192,7 +192,7 @@ class _OpenCLGrower:
         params["step"] = step
         params["nx"], params["ny"], params["nz"] = vol.shape
         params["max_steps"] = max_steps
-        params["n_alpha"] = len(turn)
+        params["n_alpha"] = len(table)
         params["follow"] = int(follow)
         self.params = params
         self.max_steps = max_steps
@@ -210,7 +210,7 @@ class _OpenCLGrower:
         cbuf = cl.Buffer(ctx, mf.READ_WRITE, counts.nbytes)
         local = 16
         size = (n + local - 1) // local * local
-        self.grow_kernel(self.queue, (size,), (local,), self.state, self.voxels, pbuf, self.turn, rbuf, obuf, cbuf)
+        self.grow_kernel(self.queue, (size,), (local,), self.state, self.voxels, pbuf, self.alphas, rbuf, obuf, cbuf)
         self.mark_kernel(self.queue, (size,), (local,), self.state, pbuf, obuf, cbuf)
         cl.enqueue_copy(self.queue, points, obuf)
         cl.enqueue_copy(self.queue, counts, cbuf)
@@ -236,13 +236,16 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     points per root (N,) (1 where the strand could not leave its root) and the final region
     (flat uint8 state, bit 0 = hair voxel no layer used).
     """
+    if int(np.prod(field.grid.shape)) >= 2 ** 31:
+        raise NodeError(f"the voxel grid {field.grid.shape} has 2^31 voxels or more: use a larger edge",
+                        input="field")
     vol = _Volume(field)
-    turn = turn_table(alpha_candidates(alpha_min, alpha_max, alpha_steps), step)
+    table = alpha_table(alpha_candidates(alpha_min, alpha_max, alpha_steps))
     step32 = np.float32(step)
     max_steps = int(np.floor(length / step + 1e-9))
     follow = on_exit == "follow"
     roots = np.ascontiguousarray(roots, np.float32)
-    grower = _OpenCLGrower(vol, turn, step32, max_steps, follow) if backend == "opencl" else None
+    grower = _OpenCLGrower(vol, table, step32, max_steps, follow) if backend == "opencl" else None
     counts = np.zeros(len(roots), np.int64)
     chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (strand indices, their points concatenated)
     levels = np.unique(layer_of)
@@ -254,7 +257,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
             members = members[np.argsort(_morton(roots[members], vol), kind="stable")]
             points, c = grower.grow(roots[members])
         else:
-            points, c = _grow_layer_numpy(vol, roots[members], turn, step32, max_steps, follow)
+            points, c = _grow_layer_numpy(vol, roots[members], table, step32, max_steps, follow)
             _mark_used_numpy(vol, points, c)
         counts[members] = c
         chunks.append((members, points[np.arange(points.shape[1])[None, :] < c[:, None]]))
@@ -272,7 +275,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     return out, counts.astype(np.int32), state
 
 
-@node("strands.grow", version=1)
+@node("strands.grow", version=2)
 def grow(field: FlowField, follicles: Follicles, *,
          step: Annotated[float, Range(0.05, None)] = 1.0,
          length: Annotated[float, Range(0.0, None, exclusive_min=True)] = 300.0,
@@ -327,10 +330,10 @@ def grow(field: FlowField, follicles: Follicles, *,
     |w + alpha N| with alpha the largest candidate whose next point stays in the region
     (*reading* of "the largest u that stays inside Omega"), and eq 10, s_i = s_0 + d sum u_j.
     w and N are read at the voxel of the current tip; N is the grid's outward normal (radial
-    from the head centre where the grid has none). alpha is measured against the part of w in
-    the tangent plane (w minus its component along N, normalised): the same family of
-    directions as eq 9, with alpha = tan of the angle between u and the tangent plane. After
-    a layer, every voxel a point of its strands lies in leaves the region (Omega_{l+1}).
+    from the head centre where the grid has none). The candidate alphas are tan of angles
+    evenly spaced from atan(alpha_max) to atan(alpha_min) (for w perpendicular to N, the angle
+    between u and the tangent plane). After a layer, every voxel a point of its strands lies
+    in leaves the region (Omega_{l+1}).
     Strands of one layer do not see each other, so they grow in parallel (one OpenCL
     work-item per strand). Both backends compute in float32 in the same operation order and
     agree bit for bit in practice.

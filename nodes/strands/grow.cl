@@ -18,20 +18,19 @@ typedef struct {
 
 // Flat index of the voxel containing (x, y, z), or -1 outside the grid. For f >= 0 the
 // truncating conversion is floor (and cheaper than calling floor).
-inline long voxel_of(float x, float y, float z, __constant GrowParams *g) {
+inline int voxel_of(float x, float y, float z, __constant GrowParams *g) {
     float fi = x * g->ie + g->c0x;
     float fj = y * g->ie + g->c0y;
     float fk = z * g->ie + g->c0z;
     if (!(fi >= 0.0f && fi < (float)g->nx && fj >= 0.0f && fj < (float)g->ny && fk >= 0.0f && fk < (float)g->nz))
         return -1;
-    return ((long)(int)fi * g->ny + (long)(int)fj) * g->nz + (long)(int)fk;
+    return ((int)fi * g->ny + (int)fj) * g->nz + (int)fk;  // grids hold < 2^31 voxels
 }
 
-// turn holds, per candidate k, (d cos theta_k, d sin theta_k), theta_k = atan(alpha_k), largest
-// alpha first: u_k = cos theta_k t + sin theta_k N with t the unit tangential part of w.
-// voxels holds per voxel (w, N): the flow and the outward normal, 6 floats, one fetch.
+// alphas holds, per candidate k, (alpha_k, 2 alpha_k, alpha_k^2), largest alpha first:
+// u_k = (w + alpha_k N) / |w + alpha_k N|, |w + alpha N|^2 = w.w + 2 alpha w.N + alpha^2 N.N.
 __kernel void grow_layer(__global const uchar *state, __global const float *voxels, __constant GrowParams *g,
-                         __constant float *turn, __global const float *roots,
+                         __constant float *alphas, __global const float *roots,
                          __global float *points, __global int *counts) {
     int s = get_global_id(0);
     if (s >= g->n_strands) return;
@@ -42,11 +41,11 @@ __kernel void grow_layer(__global const uchar *state, __global const float *voxe
     int phase = 0;  // 0: along N (eq 8), 1: along w + alpha N (eq 9)
     const float step = g->step;
     for (int it = 0; it < g->max_steps; ++it) {
-        long v = voxel_of(px, py, pz, g);
+        int v = voxel_of(px, py, pz, g);
         float nx = 0.0f, ny = 0.0f, nz = 0.0f;
         float wx = 0.0f, wy = 0.0f, wz = 0.0f;
         if (v >= 0) {
-            __global const float *wn6 = voxels + 6 * v;
+            __global const float *wn6 = voxels + 6 * (long)v;
             wx = wn6[0]; wy = wn6[1]; wz = wn6[2];
             nx = wn6[3]; ny = wn6[4]; nz = wn6[5];
         }
@@ -62,24 +61,22 @@ __kernel void grow_layer(__global const uchar *state, __global const float *voxe
         int moved = 0;
         if (phase == 0) {
             qx = px + step * nx; qy = py + step * ny; qz = pz + step * nz;
-            long q = voxel_of(qx, qy, qz, g);
+            int q = voxel_of(qx, qy, qz, g);
             if (q >= 0 && (state[q] & PASSABLE)) moved = 1; else phase = 1;
         }
         if (phase == 1 && !moved) {
-            float wn = (wx * nx + wy * ny) + wz * nz;
-            float tx = wx - wn * nx, ty = wy - wn * ny, tz = wz - wn * nz;
-            float tt = (tx * tx + ty * ty) + tz * tz;
-            if (tt > 0.0f) {
-                float inv = 1.0f / sqrt(tt);
-                tx = tx * inv; ty = ty * inv; tz = tz * inv;
-                for (int k = 0; k < g->n_alpha; ++k) {
-                    float c = turn[2 * k], sn = turn[2 * k + 1];
-                    qx = px + (c * tx + sn * nx); qy = py + (c * ty + sn * ny); qz = pz + (c * tz + sn * nz);
-                    long q = voxel_of(qx, qy, qz, g);
-                    if (q >= 0 && (state[q] & IN_REGION)) { moved = 1; break; }
-                }
-            }
             float ww = (wx * wx + wy * wy) + wz * wz;
+            float wn = (wx * nx + wy * ny) + wz * nz;
+            float nn = (nx * nx + ny * ny) + nz * nz;
+            for (int k = 0; k < g->n_alpha; ++k) {
+                float l2 = (ww + alphas[3 * k + 1] * wn) + alphas[3 * k + 2] * nn;
+                if (!(l2 > 0.0f)) continue;
+                float al = alphas[3 * k];
+                float sc = step / sqrt(l2);
+                qx = px + sc * (wx + al * nx); qy = py + sc * (wy + al * ny); qz = pz + sc * (wz + al * nz);
+                int q = voxel_of(qx, qy, qz, g);
+                if (q >= 0 && (state[q] & IN_REGION)) { moved = 1; break; }
+            }
             if (!moved && g->follow && ww > 0.0f) {
                 float sc = step / sqrt(ww);
                 qx = px + sc * wx; qy = py + sc * wy; qz = pz + sc * wz;
@@ -102,7 +99,7 @@ __kernel void mark_used(__global uchar *state, __constant GrowParams *g,
     __global const float *pts = points + (long)s * ((g->max_steps + 1) * 3);
     int n = counts[s];
     for (int i = 0; i < n; ++i) {
-        long v = voxel_of(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2], g);
+        int v = voxel_of(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2], g);
         if (v >= 0) state[v] &= (uchar)~IN_REGION;
     }
 }
