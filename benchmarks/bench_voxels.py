@@ -26,12 +26,15 @@ def ellipsoid(radii, center, subdiv):
 
 
 def median_time(fn, repeats):
-    times = []
+    """Median wall time and median CPU time of this process (the latter is what the code
+    costs when other jobs share the cores)."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         result = fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), result
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return (statistics.median(wall), statistics.median(cpu)), result
 
 
 def main(repeats: int = 5) -> None:
@@ -45,9 +48,10 @@ def main(repeats: int = 5) -> None:
     hair = int(((grid.labels & VOXEL_HAIR) != 0).sum())
     print(f"grid {grid.shape} = {np.prod(grid.shape) / 1e6:.1f} M voxels of {edge} mm; "
           f"shell {len(shell.faces)} triangles, head {len(head.faces)}; {hair / 1e6:.2f} M hair voxels")
-    print(f"voxelize_solid (shell only):            median {t_vox:.3f} s")
-    print(f"voxels.hair_region normals='center':    median {t_center:.3f} s")
-    print(f"voxels.hair_region normals='distance':  median {t_dist:.3f} s  ({t_dist / t_center:.2f}x 'center')")
+    print(f"voxelize_solid (shell only):            median {t_vox[0]:.3f} s wall, {t_vox[1]:.3f} s CPU")
+    print(f"voxels.hair_region normals='center':    median {t_center[0]:.3f} s wall, {t_center[1]:.3f} s CPU")
+    print(f"voxels.hair_region normals='distance':  median {t_dist[0]:.3f} s wall, {t_dist[1]:.3f} s CPU "
+          f"({t_dist[0] / t_center[0]:.2f}x 'center')")
 
 
 if __name__ == "__main__":

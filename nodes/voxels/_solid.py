@@ -58,7 +58,7 @@ def _projected(tris: np.ndarray, origin2: np.ndarray, cell: float, shift: np.nda
     """Triangles projected to grid units of the XY plane, moved by ``-shift``, without the
     ones whose projection has no area: their XY corners (M, 3, 2) and, per triangle, the
     affine maps (M, 3, 3) from a ray position (x, y, 1) to the barycentric weights of
-    corners b and c and to the crossing's z."""
+    corners b and c and to the crossing's z, and the highest z of each triangle."""
     p = (tris[:, :, :2] - origin2) / cell - shift
     a, b, c = p[:, 0], p[:, 1], p[:, 2]
     e1, e2 = b - a, c - a
@@ -73,7 +73,7 @@ def _projected(tris: np.ndarray, origin2: np.ndarray, cell: float, shift: np.nda
     dzb, dzc = z[:, 1] - z[:, 0], z[:, 2] - z[:, 0]
     maps = np.stack([np.stack([sx, sy, s0], 1), np.stack([ux, uy, u0], 1),
                      np.stack([dzb * sx + dzc * ux, dzb * sy + dzc * uy, z[:, 0] + dzb * s0 + dzc * u0], 1)], 1)
-    return p, maps
+    return p, maps, z.max(axis=1)
 
 
 def _hits(maps: np.ndarray, t: np.ndarray, qx: np.ndarray, qy: np.ndarray):
@@ -137,7 +137,7 @@ def voxelize_solid(mesh: Mesh, origin, edge: float, shape) -> np.ndarray:
     out = np.zeros((nx, ny, nz + 1), np.uint8)
     tris = capped_triangles(mesh)
     if len(tris) and nx and ny and nz:
-        p, maps = _projected(tris, origin[:2], edge, _RAY_SHIFT)  # rays at integer positions
+        p, maps, _ = _projected(tris, origin[:2], edge, _RAY_SHIFT)  # rays at integer positions
         lo = np.clip(np.ceil(p.min(axis=1)), 0, [nx, ny]).astype(np.int64)
         hi = np.clip(np.floor(p.max(axis=1)), -1, [nx - 1, ny - 1]).astype(np.int64)
         t, i, j = _expand_boxes(lo, hi)
@@ -183,7 +183,7 @@ def inside_mesh(mesh: Mesh, points, *, chunk: int = 4_000_000) -> np.ndarray:
     # bin the XY plane in cells about the size of a typical triangle
     ext = np.ptp(tris[:, :, :2], axis=1).max(axis=1)
     cell = max(float(np.median(ext)), 1e-9)
-    p, maps = _projected(tris, lo3[:2], cell, np.zeros(2))
+    p, maps, top = _projected(tris, lo3[:2], cell, np.zeros(2))
     lo = np.floor(p.min(axis=1)).astype(np.int64)
     hi = np.floor(p.max(axis=1)).astype(np.int64)
     q = (pts[:, :2] - lo3[:2]) / cell + _RAY_SHIFT
@@ -207,6 +207,9 @@ def inside_mesh(mesh: Mesh, points, *, chunk: int = 4_000_000) -> np.ndarray:
         pid = np.repeat(sel, cnt)
         pair = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(start[sel], cnt)
         tt = t[pair]
+        # only triangles reaching above the point can be crossed above it
+        above = top[tt] > pts[pid, 2]
+        pid, tt = pid[above], tt[above]
         inside, zhit = _hits(maps, tt, q[pid, 0], q[pid, 1])
         up = inside & (zhit > pts[pid, 2])
         result[sel] = (np.bincount(pid[up] - sel[0], minlength=len(sel)) & 1).astype(bool)
