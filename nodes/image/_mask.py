@@ -11,8 +11,9 @@ from hairgraph.nodes.types import Image, Mesh, View
 __all__ = ["view_hair_mask", "image_mask", "mask_image", "display_gray"]
 
 
-def view_hair_mask(view: View, shell: Mesh | None, *, input_name: str = "shell") -> np.ndarray:
-    """Bool H x W hair mask of a view: ``view.mask`` when the capture has one, else the pixels
+def view_hair_mask(view: View, shell: Mesh | None, *, close: int = 0, input_name: str = "shell") -> np.ndarray:
+    """Bool H x W hair mask of a view: ``view.mask`` when the capture has one (closed by
+    ``close`` pixels: coverage masks of strands have gaps between the strands), else the pixels
     the shell covers in the view's camera."""
     h, w = view.image.height, view.image.width
     if view.mask is not None:
@@ -20,7 +21,14 @@ def view_hair_mask(view: View, shell: Mesh | None, *, input_name: str = "shell")
         if m.shape[:2] != (h, w):
             raise NodeError(f"view {view.name!r}: mask is {m.shape[1]} x {m.shape[0]} px but the image is "
                             f"{w} x {h}", input="capture")
-        return (m.reshape(h, w) != 0) if m.ndim == 2 or m.shape[2] == 1 else np.any(m != 0, axis=2)
+        m = (m.reshape(h, w) != 0) if m.ndim == 2 or m.shape[2] == 1 else np.any(m != 0, axis=2)
+        if close > 0:
+            import cv2
+
+            k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close + 1, 2 * close + 1))
+            # (OpenCV's default border neither grows nor shrinks the mask at the frame)
+            m = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_CLOSE, k) != 0
+        return m
     if shell is None:
         raise NodeError(f"view {view.name!r} has no hair mask and no shell is available to project "
                         "(connect a shell, e.g. from shell.from_traces)", input=input_name)

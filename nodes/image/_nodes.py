@@ -25,6 +25,7 @@ Thinning = Literal["hilditch", "zhang_suen", "guo_hall"]
 # the paper's defaults, shared by the step nodes and the chain
 DEFAULT_TOLERANCE = 0.1
 DEFAULT_MARGIN = 2
+DEFAULT_CLOSE = 3
 DEFAULT_FRACTION = 0.5
 DEFAULT_THETA = 5
 
@@ -334,9 +335,10 @@ def extract_strokes(binary: Image, photo: Image | None = None, *, view: str = ""
     return StrokeOutputs(st, Files.from_mapping({f"strokes/{name}.jpg": _debug.encode_jpeg(over)}))
 
 
-@node("image.strokes", version=2)
+@node("image.strokes", version=3)
 def strokes(capture: Capture, shell: Mesh | None = None, *,
             tolerance: Annotated[float, Range(0.0, 1.0)] = DEFAULT_TOLERANCE,
+            mask_close: Annotated[int, Range(0, None)] = DEFAULT_CLOSE,
             mask_margin: Annotated[int, Range(0, None)] = DEFAULT_MARGIN,
             fraction: Annotated[float, Range(0.0, 1.0, exclusive_min=True)] = DEFAULT_FRACTION,
             threshold: Annotated[float | None, Range(0.0, None)] = None,
@@ -355,6 +357,9 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
         capture's shell).
     tolerance : float
         "~ 0" band of the one-sided edge selection (see image.prewitt_edges).
+    mask_close : int
+        Radius (pixels) of the morphological closing of the capture's masks, which fills the
+        gaps of strand-coverage masks (0: as given). Shell silhouettes are solid already.
     mask_margin : int
         Pixels the hair mask is shrunk by.
     fraction : float
@@ -401,7 +406,7 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
     names = tuple(v.name for v in capture.views)
     for i, view in enumerate(capture.views):
         ctx.progress(i, len(capture.views), f"strokes: view {view.name}")
-        mask = view_hair_mask(view, shell)
+        mask = view_hair_mask(view, shell, close=mask_close)
         gray = display_gray(view.image)
         st = extract_seed(gray, mask, tolerance=tolerance, mask_margin=mask_margin, fraction=fraction,
                           threshold=threshold, thinning=thinning, theta=theta, max_turn=max_turn)

@@ -36,7 +36,7 @@ def relative_confidence(confidence: np.ndarray, quantile: float = 99.0) -> np.nd
     return np.clip(confidence / max(float(np.percentile(nz, quantile)), 1e-12), 0, 1).astype(np.float32)
 
 
-@node("image.gabor_orientation", version=2)
+@node("image.gabor_orientation", version=3)
 def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
                       orientations: Annotated[int, Range(2, 1024)] = 180,
                       sigma: Annotated[float, Range(0.3, None)] = 2.0,
@@ -44,6 +44,7 @@ def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
                       gamma: Annotated[float, Range(0.05, 1.0)] = 0.5,
                       iterations: Annotated[int, Range(0, 10)] = 0,
                       pool: bool = True,
+                      mask_close: Annotated[int, Range(0, None)] = 3,
                       mask_margin: Annotated[int, Range(0, None)] = 2,
                       debug: bool = True, ctx: Context) -> OrientationOutputs:
     """Dense 2D hair orientation with confidence, from a bank of oriented Gabor filters.
@@ -67,6 +68,8 @@ def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
     pool : bool
         Pool each filter's energy over a pixel's neighbourhood (fills the zero-crossings of the
         even filter a quarter wavelength off a strand's centre).
+    mask_close : int
+        Radius (pixels) of the closing of the capture's masks (gaps of strand-coverage masks).
     mask_margin : int
         Pixels the hair mask is shrunk by.
     debug : bool
@@ -103,7 +106,7 @@ def gabor_orientation(capture: Capture, shell: Mesh | None = None, *,
     angles, confs, files = [], [], {}
     nv = len(capture.views)
     for i, view in enumerate(capture.views):
-        mask = erode_mask(view_hair_mask(view, shell), mask_margin)
+        mask = erode_mask(view_hair_mask(view, shell, close=mask_close), mask_margin)
         prog = (lambda d, t, i=i: ctx.progress(i + d / t, nv, f"gabor: view {capture.views[i].name}"))
         a, c = gabor_orientation_map(display_gray(view.image), mask, orientations=orientations, sigma=sigma,
                                      wavelength=wavelength, gamma=gamma, iterations=iterations, pool=pool,

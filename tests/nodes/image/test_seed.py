@@ -112,3 +112,15 @@ def test_mask_from_the_shell_silhouette(synth):
     assert (p[:, 1] >= v0 - 1).all() and (p[:, 1] <= v1 + 1).all()
     mask_png = cv2.imdecode(np.frombuffer(dict(out.debug.items())["seed/front/mask.png"], np.uint8), cv2.IMREAD_GRAYSCALE)
     assert 0.2 < (mask_png > 0).mean() < 0.9
+
+
+def test_gappy_coverage_masks_are_closed(synth):
+    """Strand-coverage masks (hair pixels with gaps between strands) are closed first."""
+    gray, _ = synth.parallel_lines(shape=(100, 120), angle=0.6)
+    solid = np.zeros((100, 120), bool)
+    solid[10:90, 10:110] = True
+    gappy = solid & (np.random.default_rng(0).random(solid.shape) < 0.6)
+    n_solid = strokes(synth.single_view_capture(gray, solid), debug=False).strokes.counts.sum()
+    n_closed = strokes(synth.single_view_capture(gray, gappy), debug=False).strokes.counts.sum()
+    n_raw = strokes(synth.single_view_capture(gray, gappy), mask_close=0, debug=False).strokes.counts.sum()
+    assert n_closed > 0.9 * n_solid and n_raw < 0.5 * n_solid
