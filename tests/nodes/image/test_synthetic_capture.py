@@ -1,6 +1,6 @@
 """End to end on a rendered synthetic capture with known strands: image.strokes (inside the
-shell's silhouette) and flow.orient_strokes, and the Gabor path, against the true strands
-projected into each view."""
+capture's masks, or the shell's silhouettes) and flow.orient_strokes, and the Gabor path,
+against the true strands projected into each view."""
 
 import dataclasses
 
@@ -20,8 +20,6 @@ def rendered():
     h = head(triangles=12000).head
     g = groom(h, count=2500, points=60, length=220.0, waviness=3.0, seed=3)
     cap = capture(h, g.strands, g.parting, width=864, height=648, backend="numpy").capture
-    # the shell's silhouette as hair mask (the renders' own coverage masks are per strand)
-    cap = dataclasses.replace(cap, views=tuple(dataclasses.replace(v, mask=None) for v in cap.views))
     return cap, g.strands
 
 
@@ -62,18 +60,21 @@ def agreement(cap, strands, st):
     return out
 
 
-def test_strokes_and_samples_follow_the_true_strands(rendered):
+@pytest.mark.parametrize("masks", ["capture", "shell"])
+def test_strokes_and_samples_follow_the_true_strands(rendered, masks):
     from hairgraph.nodes.flow._orient import orient_strokes
 
     cap, truth = rendered
+    if masks == "shell":  # no masks: the shell's silhouettes
+        cap = dataclasses.replace(cap, views=tuple(dataclasses.replace(v, mask=None) for v in cap.views))
     st = orient_strokes(strokes(cap, debug=False).strokes, cap, cap.shell)
     om = gabor_orientation(cap, orientations=32, debug=False).orientation
     sm = orientation_samples(om, cap, debug=False).samples
-    # measured (unsigned within 20 deg / signed): strokes front 0.72/0.98, left 0.65/0.99,
-    # right 0.64/0.99, back 0.70/0.99, top 0.51/0.93; samples 0.52-0.62 / 0.96-0.98. The truth
+    # measured (unsigned within 20 deg / signed), capture masks: strokes 0.60-0.77 / 0.92-1.00,
+    # samples 0.58-0.78 / 0.97-1.00; shell silhouettes: strokes 0.62-0.75 / 0.94-1.00. The truth
     # is approximate (front-most segment per pixel, no head occlusion), so unsigned stays low.
     for label, result in (("strokes", agreement(cap, truth, st)), ("samples", agreement(cap, truth, sm))):
-        print(f"\n{label}: " + ", ".join(f"{v} {u:.2f}/{s:.2f}" for v, (u, s) in result.items()))
+        print(f"\n{masks} masks, {label}: " + ", ".join(f"{v} {u:.2f}/{s:.2f}" for v, (u, s) in result.items()))
         for view, (unsigned, signed) in result.items():
             assert unsigned > 0.45, (label, view)
             assert signed > 0.9, (label, view)
