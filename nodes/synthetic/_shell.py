@@ -3,8 +3,8 @@
 The shell is what the paper scans (§3): a closed surface around the hair and the scalp.
 Here it is the morphological closing of the voxelised strands united with the head solid,
 smoothed and meshed by marching cubes, so it encloses every strand point and the scalp.
-Traces are its horizontal sections over the hair (the paper's cross-sections of the
-scanned threads), as polylines about 1 cm apart.
+Traces are its sections over the hair (horizontal, and sagittal over the top of the head),
+like the paper's scanned threads, as polylines about 1 cm apart.
 """
 
 from __future__ import annotations
@@ -81,34 +81,60 @@ def hair_shell(strands: Strands, head: Mesh, *, edge: float = 2.0, closing: floa
 def shell_traces(volume: ShellVolume, strands: Strands, *, spacing: float = 10.0,
                  knot_spacing: float = 5.0, hair_distance: float = 6.0,
                  min_length: float = 30.0) -> tuple:
-    """Horizontal sections of the shell every ``spacing`` mm, kept where hair lies under
-    them (within ``hair_distance`` mm of a strand point), as (K, 3) polylines with points
-    ``knot_spacing`` mm apart. Arcs shorter than ``min_length`` mm are dropped."""
+    """Threads on the shell over the hair, as (K, 3) polylines with points ``knot_spacing``
+    mm apart: horizontal sections every ``spacing`` mm, and over the top of the head, where
+    those lie far apart along the surface, sagittal sections (x = const) every ``spacing``
+    mm. Only the parts with hair under them (within ``hair_distance`` mm of a strand point)
+    are kept; arcs shorter than ``min_length`` mm are dropped."""
     from scipy.spatial import cKDTree
-    from skimage.measure import find_contours
 
     pts = np.asarray(strands.points, np.float64)
     tree = cKDTree(pts[:: max(1, len(pts) // 400000)])
-    vals = volume.values
-    ys = np.arange(pts[:, 1].max() - spacing / 2, pts[:, 1].min(), -spacing)
+    top = pts[:, 1].max()
     traces = []
-    for y in ys:
-        g = (y - volume.origin[1]) / volume.edge
-        j = int(np.floor(g))
-        if j < 0 or j + 1 >= vals.shape[1]:
-            continue
-        f = g - j
-        section = (1 - f) * vals[:, j, :] + f * vals[:, j + 1, :]
-        for contour in find_contours(section, 0.5):
-            xz = volume.origin[[0, 2]] + contour * volume.edge
-            loop = np.c_[xz[:, 0], np.full(len(xz), y), xz[:, 1]]
-            near = tree.query(loop, distance_upper_bound=hair_distance)[0] < hair_distance
-            closed = np.allclose(loop[0], loop[-1])
-            for arc in _runs(loop, near, closed):
-                arc = _resample(arc, knot_spacing)
-                if len(arc) >= 2 and (len(arc) - 1) * knot_spacing >= min_length:
-                    traces.append(arc)
+    # horizontal sections (axis 1), from the top down
+    for y in np.arange(top - spacing / 2, pts[:, 1].min(), -spacing):
+        traces += _sections(volume, 1, y, tree, hair_distance, knot_spacing, min_length, upward=False)
+    # sagittal sections (axis 0) where the shell faces up
+    for x in np.arange(np.ceil(pts[:, 0].min() / spacing) * spacing, pts[:, 0].max(), spacing):
+        traces += _sections(volume, 0, x, tree, hair_distance, knot_spacing, min_length, upward=True)
     return tuple(traces)
+
+
+def _sections(volume: ShellVolume, axis: int, level: float, tree, hair_distance: float,
+              knot_spacing: float, min_length: float, *, upward: bool) -> list[np.ndarray]:
+    """The contours of the shell in the plane ``axis = level``, cut to the hair-covered (and,
+    when ``upward``, up-facing) parts."""
+    from skimage.measure import find_contours
+
+    vals = volume.values
+    g = (level - volume.origin[axis]) / volume.edge
+    j = int(np.floor(g))
+    if j < 0 or j + 1 >= vals.shape[axis]:
+        return []
+    f = g - j
+    section = (1 - f) * np.take(vals, j, axis=axis) + f * np.take(vals, j + 1, axis=axis)
+    other = [k for k in range(3) if k != axis]
+    if upward:
+        grad_up = np.gradient(section, axis=0 if other[0] == 1 else 1)  # d/dy in the section
+    out = []
+    for contour in find_contours(section, 0.5):
+        loop = np.empty((len(contour), 3))
+        loop[:, axis] = level
+        loop[:, other] = volume.origin[other] + contour * volume.edge
+        keep = tree.query(loop, distance_upper_bound=hair_distance)[0] < hair_distance
+        if upward:
+            from scipy.ndimage import map_coordinates
+
+            gy = map_coordinates(grad_up, contour.T, order=1)
+            gall = np.hypot(*[map_coordinates(np.gradient(section, axis=a), contour.T, order=1) for a in (0, 1)])
+            keep &= -gy > 0.6 * np.maximum(gall, 1e-9)  # outward normal (-grad) points up
+        closed = np.allclose(loop[0], loop[-1])
+        for arc in _runs(loop, keep, closed):
+            arc = _resample(arc, knot_spacing)
+            if len(arc) >= 2 and (len(arc) - 1) * knot_spacing >= min_length:
+                out.append(arc)
+    return out
 
 
 def _runs(loop: np.ndarray, keep: np.ndarray, closed: bool) -> list[np.ndarray]:

@@ -126,8 +126,15 @@ def test_traces_and_noise(synthetic_head, small_groom, shot):
     cap = out.capture
     assert cap.shell is None and len(cap.traces) > 10
     # traces lie ~1 cm apart in height, over the hair
-    heights = np.unique(np.round([t[0, 1] for t in cap.traces], 3))
-    assert np.allclose(np.diff(heights), -10.0) or np.median(np.abs(np.diff(heights))) == pytest.approx(10.0)
+    flat = [t for t in cap.traces if np.ptp(t[:, 1]) < 1e-6]  # horizontal sections
+    heights = np.unique(np.round([t[0, 1] for t in flat], 3))
+    gaps = np.diff(heights)
+    assert len(heights) > 10 and np.allclose(gaps, 10.0 * np.maximum(np.round(gaps / 10.0), 1), atol=1e-3)
+    sagittal = [t for t in cap.traces if np.ptp(t[:, 0]) < 1e-6]  # over the top of the head
+    assert sagittal and min(t[:, 1].min() for t in sagittal) > 0
+    assert len(flat) + len(sagittal) == len(cap.traces)
+    knots = np.concatenate([np.linalg.norm(np.diff(t, axis=0), axis=1) for t in cap.traces])
+    assert np.median(knots) == pytest.approx(5.0, rel=0.05)
     # the pose of the rendering cameras does not depend on the resolution: compare with the
     # noise-free capture at 648 x 486
     moved = [np.degrees(np.arccos(np.clip((np.trace(a.camera.R @ b.camera.R.T) - 1) / 2, -1, 1)))
