@@ -134,8 +134,10 @@ def cmd_execute(args: argparse.Namespace) -> int:
             value = result.outputs.get(name)
             if "files" in rep:
                 print(f"{name}: {len(rep['files'])} file(s) in {result.report['out']}")
-                for f in rep["files"]:
+                for f in rep["files"][:20]:
                     print(f"  {os.path.relpath(f)}")
+                if len(rep["files"]) > 20:
+                    print(f"  ... and {len(rep['files']) - 20} more")
             elif isinstance(value, (int, float, str, bool)) and len(repr(value)) < 200:
                 print(f"{name}: {value!r}")
             else:
