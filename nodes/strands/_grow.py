@@ -23,6 +23,7 @@ __all__ = ["grow", "grow_layers", "alpha_candidates", "alpha_table"]
 
 IN_REGION = np.uint8(1)
 HEAD = np.uint8(2)
+HAIR = np.uint8(4)  # Omega_1: stays set when a layer uses the voxel
 _PARAMS_DTYPE = np.dtype([
     ("ie", "<f4"), ("c0x", "<f4"), ("c0y", "<f4"), ("c0z", "<f4"),
     ("cx", "<f4"), ("cy", "<f4"), ("cz", "<f4"), ("step", "<f4"),
@@ -58,7 +59,7 @@ class _Volume:
         self.c0 = (0.5 - np.asarray(grid.origin, np.float64) / grid.edge).astype(np.float32)
         self.center = np.asarray(grid.center, np.float32)
         labels = grid.labels
-        state = np.where((labels & VOXEL_HAIR) != 0, IN_REGION, np.uint8(0))
+        state = np.where((labels & VOXEL_HAIR) != 0, IN_REGION | HAIR, np.uint8(0))
         state |= np.where((labels & VOXEL_HEAD) != 0, HEAD, np.uint8(0))
         self.state = np.ascontiguousarray(state, np.uint8).reshape(-1)
         flow = np.where(field.defined[..., None], field.vectors, 0.0)
@@ -80,7 +81,7 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: np.float32,
-                      max_steps: int, follow: bool) -> tuple[np.ndarray, np.ndarray]:
+                      max_steps: int, follow: int) -> tuple[np.ndarray, np.ndarray]:
     n = len(roots)
     points = np.zeros((n, max_steps + 1, 3), np.float32)
     points[:, 0] = roots
@@ -137,10 +138,15 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: 
             done = np.zeros(len(pending), bool)
             done[t[ok]] = True
             todo = todo[~done[todo]]
-        if follow and len(todo):
+        if follow and len(todo):  # 1: follow w anywhere, 2: while inside Omega_1
             t = todo[ww[todo] > 0]
             sc = step / np.sqrt(ww[t])
-            q[pending[t]] = pp[t] + sc[:, None] * wp[t]
+            qf = pp[t] + sc[:, None] * wp[t]
+            if follow == 2:
+                vq = vol.voxel_of(qf)
+                ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & HAIR) != 0)
+                t, qf = t[ok], qf[ok]
+            q[pending[t]] = qf
             moved[pending[t]] = True
         go = active[moved]
         pos[go] = q[moved]
@@ -167,7 +173,7 @@ def _mark_used_numpy(vol: _Volume, points: np.ndarray, counts: np.ndarray) -> No
 
 
 class _OpenCLGrower:
-    def __init__(self, vol: _Volume, table: np.ndarray, step: np.float32, max_steps: int, follow: bool):
+    def __init__(self, vol: _Volume, table: np.ndarray, step: np.float32, max_steps: int, follow: int):
         import pyopencl as cl
 
         from hairgraph.nodes import _opencl
@@ -243,7 +249,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     table = alpha_table(alpha_candidates(alpha_min, alpha_max, alpha_steps))
     step32 = np.float32(step)
     max_steps = int(np.floor(length / step + 1e-9))
-    follow = on_exit == "follow"
+    follow = {"stop": 0, "follow": 1, "pass": 2}[on_exit]
     roots = np.ascontiguousarray(roots, np.float32)
     grower = _OpenCLGrower(vol, table, step32, max_steps, follow) if backend == "opencl" else None
     counts = np.zeros(len(roots), np.int64)
@@ -275,7 +281,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     return out, counts.astype(np.int32), state
 
 
-@node("strands.grow", version=2)
+@node("strands.grow", version=3)
 def grow(field: FlowField, follicles: Follicles, *,
          step: Annotated[float, Range(0.05, None)] = 1.0,
          length: Annotated[float, Range(0.0, None, exclusive_min=True)] = 300.0,
@@ -283,7 +289,7 @@ def grow(field: FlowField, follicles: Follicles, *,
          alpha_min: float = -8.0,
          alpha_max: float = 1.0,
          alpha_steps: Annotated[int, Range(1, 257)] = 13,
-         on_exit: Literal["stop", "follow"] = "stop",
+         on_exit: Literal["stop", "follow", "pass"] = "stop",
          backend: Literal["auto", "numpy", "opencl"] = "auto",
          ctx: Context) -> Strands:
     """Grow one strand per follicle through the flow field, layer by layer (paper §6.2).
@@ -311,9 +317,11 @@ def grow(field: FlowField, follicles: Follicles, *,
     alpha_steps : int
         Number of alphas tried, evenly spaced in the angle atan(alpha) from alpha_max down
         to alpha_min.
-    on_exit : {"stop", "follow"}
-        When no alpha keeps the next point inside the region: stop the strand, or take the
-        step along w unmodified.
+    on_exit : {"stop", "follow", "pass"}
+        When no alpha keeps the next point inside the region: "stop" the strand (method.md's
+        reading: the end of the hair volume); "follow" w unmodified wherever it leads; "pass":
+        follow w while the next point stays in the hair volume Omega_1, through voxels earlier
+        layers used (where few strands per layer leave pockets that would end strands early).
     backend : {"auto", "numpy", "opencl"}
         Implementation; "auto" takes OpenCL where a device exists.
 

@@ -7,6 +7,7 @@
 
 #define IN_REGION 1
 #define PASSABLE 3  // region or head: the normal phase may cross head voxels near the root
+#define HAIR 4      // Omega_1, used or not
 #define MAX_ALPHA 257
 
 typedef struct {
@@ -77,10 +78,11 @@ __kernel void grow_layer(__global const uchar *state, __global const float *voxe
                 int q = voxel_of(qx, qy, qz, g);
                 if (q >= 0 && (state[q] & IN_REGION)) { moved = 1; break; }
             }
-            if (!moved && g->follow && ww > 0.0f) {
+            if (!moved && g->follow && ww > 0.0f) {  // 1: follow w anywhere, 2: while in Omega_1
                 float sc = step / sqrt(ww);
                 qx = px + sc * wx; qy = py + sc * wy; qz = pz + sc * wz;
-                moved = 1;
+                if (g->follow == 1) moved = 1;
+                else { int q = voxel_of(qx, qy, qz, g); moved = q >= 0 && (state[q] & HAIR); }
             }
         }
         if (!moved) break;

@@ -150,3 +150,21 @@ def test_numpy_equals_opencl_follow_and_other_flow(spheres):
     b = grow(field, fol, layers="follicles", length=60.0, on_exit="follow", alpha_steps=9, backend="opencl")
     np.testing.assert_array_equal(a.counts, b.counts)
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
+
+
+def test_pass_goes_through_used_voxels_but_stays_in_the_hair(meridian_field, follicles_cap):
+    stop = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, backend="numpy")
+    passing = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, on_exit="pass",
+                   backend="numpy")
+    assert passing.counts.sum() > stop.counts.sum()
+    r = np.linalg.norm(passing.points, axis=1)
+    assert r.min() >= R_HEAD - 1.0 and r.max() <= R_SHELL + 1.0
+    assert passing.points[:, 1].min() >= Y_CUT - 1.0
+
+
+@needs_opencl
+def test_numpy_equals_opencl_pass(meridian_field, follicles_cap):
+    a = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, on_exit="pass", backend="numpy")
+    b = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, on_exit="pass", backend="opencl")
+    np.testing.assert_array_equal(a.counts, b.counts)
+    np.testing.assert_allclose(a.points, b.points, atol=1e-4)
