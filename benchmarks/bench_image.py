@@ -65,12 +65,20 @@ def synth_photo(seed: int = 0, curves: int = 9000) -> tuple[np.ndarray, np.ndarr
     return rgb, mask > 0, parting
 
 
-def timed(fn, repeat: int) -> tuple[float, object]:
-    times, out = [], None
+CPU: dict[str, float] = {}
+
+
+def timed(fn, repeat: int, name: str = "") -> tuple[float, object]:
+    """Median wall time of ``repeat`` calls (and, under ``name``, the median CPU time of the
+    process: on a shared machine wall time grows with the other jobs, CPU time much less)."""
+    times, cpu, out = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    if name:
+        CPU[name] = statistics.median(cpu)
     return statistics.median(times), out
 
 
@@ -109,11 +117,11 @@ def main() -> None:
     t, (pts, counts) = timed(lambda: trace_strokes(kept), args.repeat)
     rows.append(("  extract_strokes (tracing)", t))
 
-    t_seed, st = timed(lambda: strokes(cap, debug=False), args.repeat)
+    t_seed, st = timed(lambda: strokes(cap, debug=False), args.repeat, "seed")
     t_seed_dbg, _ = timed(lambda: strokes(cap, debug=True), args.repeat)
     t_seed_full, _ = timed(lambda: strokes(full, debug=False), args.repeat)
-    t_gabor, om = timed(lambda: gabor_orientation(cap, orientations=32, debug=False), args.repeat)
-    t_samples, sm = timed(lambda: orientation_samples(om.orientation, cap, debug=False), args.repeat)
+    t_gabor, om = timed(lambda: gabor_orientation(cap, orientations=32, debug=False), args.repeat, "gabor")
+    t_samples, sm = timed(lambda: orientation_samples(om.orientation, cap, debug=False), args.repeat, "samples")
     t_gabor_full, _ = timed(lambda: gabor_orientation(full, orientations=32, debug=False), args.repeat)
     t_gabor_dbg, _ = timed(lambda: gabor_orientation(cap, orientations=32, debug=True), args.repeat)
 
@@ -132,6 +140,8 @@ def main() -> None:
     print(f"           orientation_samples                 {t_samples:7.3f} s")
     print(f"           gabor_orientation, full-frame mask  {t_gabor_full:7.3f} s")
     print(f"           gabor_orientation with debug        {t_gabor_dbg:7.3f} s")
+    print(f"CPU time (all threads): seed path {CPU['seed']:.3f} s, Gabor path "
+          f"{CPU['gabor'] + CPU['samples']:.3f} s; load average now {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -380,7 +380,8 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
     StrokeOutputs
         ``strokes``: Strokes2D over all views (unoriented; flow.orient_strokes orients them
         from the parting). ``debug``: per view ``seed/<view>/mask.png``, ``edges.png``,
-        ``binary.png``, ``thin.png``, ``split.png``, ``strokes.jpg`` (coloured by
+        ``binary.png``, ``thin.png``, ``split.png`` (eq 5), ``kept.png`` (theta),
+        ``strokes.jpg`` (coloured by
         orientation over the photo) and ``seed/<view>/stats.json`` (t, counts, density).
 
     Notes
@@ -426,7 +427,8 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
             files[f"seed/{view.name}/edges.png"] = _debug.gray_png(st.edges)
             files[f"seed/{view.name}/binary.png"] = _debug.binary_png(st.binary)
             files[f"seed/{view.name}/thin.png"] = _debug.binary_png(st.skeleton)
-            files[f"seed/{view.name}/split.png"] = _debug.binary_png(st.kept)
+            files[f"seed/{view.name}/split.png"] = _debug.binary_png(st.split)
+            files[f"seed/{view.name}/kept.png"] = _debug.binary_png(st.kept)
             over = _debug.stroke_overlay(st.points, _tangents(st.points, st.counts), mask.shape, oriented=False,
                                          photo=view.image.pixels)
             files[f"seed/{view.name}/strokes.jpg"] = _debug.encode_jpeg(over)

@@ -64,7 +64,7 @@ def test_debug_files_and_stats(synth):
     mask[8:56, 10:70] = True
     out = strokes(synth.single_view_capture(gray, mask, name="front"))
     names = set(out.debug.names)
-    for f in ("mask.png", "edges.png", "binary.png", "thin.png", "split.png", "strokes.jpg", "stats.json"):
+    for f in ("mask.png", "edges.png", "binary.png", "thin.png", "split.png", "kept.png", "strokes.jpg", "stats.json"):
         assert f"seed/front/{f}" in names
     blobs = dict(out.debug.items())
     stats = json.loads(blobs["seed/front/stats.json"])
