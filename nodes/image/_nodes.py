@@ -381,8 +381,8 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
         ``strokes``: Strokes2D over all views (unoriented; flow.orient_strokes orients them
         from the parting). ``debug``: per view ``seed/<view>/mask.png``, ``edges.png``,
         ``binary.png``, ``thin.png``, ``split.png`` (eq 5), ``kept.png`` (theta),
-        ``strokes.jpg`` (coloured by
-        orientation over the photo) and ``seed/<view>/stats.json`` (t, counts, density).
+        ``strokes.jpg`` (coloured by orientation over the photo) and ``stats.json`` (t,
+        counts, density).
 
     Notes
     -----
