@@ -44,7 +44,8 @@ def main(repeats: int = 5) -> None:
     head = ellipsoid((75.0, 105.0, 95.0), (0.0, -35.0, 5.0), 5)
     t_vox, solid = median_time(lambda: voxelize_solid(shell, -size / 2, edge, (250, 300, 300)), repeats)
     t_center, grid = median_time(lambda: hair_region(head, shell, edge=edge, margin=margin), repeats)
-    t_dist, _ = median_time(lambda: hair_region(head, shell, edge=edge, margin=margin, normals="distance"), max(1, repeats // 2))
+    t_dist, _ = median_time(lambda: hair_region(head, shell, edge=edge, margin=margin, normals="distance"),
+                            max(1, repeats // 2))
     hair = int(((grid.labels & VOXEL_HAIR) != 0).sum())
     print(f"grid {grid.shape} = {np.prod(grid.shape) / 1e6:.1f} M voxels of {edge} mm; "
           f"shell {len(shell.faces)} triangles, head {len(head.faces)}; {hair / 1e6:.2f} M hair voxels")

@@ -54,8 +54,9 @@ def poisson_shell(traces: list[np.ndarray], *, center=None, depth: int = 8, samp
     """Vertices and faces of the shell through the traces, by screened Poisson.
 
     The traces are resampled to ``sample_step``, normals are fitted by PCA over a ball
-    reaching the neighbouring traces and oriented away from ``center`` (default: the centre of the best
-    fitting sphere), screened Poisson (Kazhdan & Hoppe 2013) closes a watertight surface,
+    reaching the neighbouring traces and oriented away from ``center`` (default: the centre
+    of the best fitting sphere), screened Poisson (Kazhdan & Hoppe 2013, single-threaded so
+    that the result is deterministic) closes a watertight surface,
     which is then trimmed back to the traced part: vertices farther than ``trim`` trace
     spacings from every trace point, or past the end of a trace (beyond its last point
     along its direction), are removed, and the largest connected piece is kept.

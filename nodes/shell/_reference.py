@@ -49,7 +49,8 @@ def ellipsoid_cap(*, spacing: float = 10.0, step: float = 1.0, layout: str = "me
     t = np.arange(1, n_t + 1) / n_t
     phi = np.arange(n_phi) * 2 * np.pi / n_phi
     tt, pp = np.meshgrid(t, phi, indexing="ij")
-    verts = np.concatenate([_cap_point(np.zeros(1), np.zeros(1), front, back), _cap_point(tt, pp, front, back).reshape(-1, 3)])
+    crown_point = _cap_point(np.zeros(1), np.zeros(1), front, back)
+    verts = np.concatenate([crown_point, _cap_point(tt, pp, front, back).reshape(-1, 3)])
     idx = 1 + np.arange(n_t * n_phi).reshape(n_t, n_phi)
     nxt = np.roll(idx, -1, axis=1)
     crown = np.stack([np.zeros(n_phi, int), nxt[0], idx[0]], 1)
@@ -112,7 +113,8 @@ def sample_surface(mesh: Mesh, count: int, *, seed: int = 0) -> np.ndarray:
     return np.einsum("ij,ijk->ik", w, tri[face])
 
 
-def surface_distances(rebuilt: Mesh, truth: Mesh, *, count: int = 20000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def surface_distances(rebuilt: Mesh, truth: Mesh, *, count: int = 20000,
+                      seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Distances from points spread over ``rebuilt`` to ``truth``, and from points spread
     over ``truth`` to ``rebuilt`` (mm), for a two-way surface comparison."""
     from ..scalp._closest import closest_points
