@@ -169,10 +169,11 @@ class Hasher:
         self.update_bytes(tag, text.encode())
 
     def update_array(self, array: np.ndarray) -> None:
+        shape = array.shape  # before ascontiguousarray, which makes 0-d arrays 1-d
         array = np.ascontiguousarray(array)
         if array.dtype.hasobject:
             raise HairgraphError("object arrays cannot be hashed or cached")
-        self.update_str(b"A", f"{array.dtype.str}{array.shape}")
+        self.update_str(b"A", f"{array.dtype.str}{shape}")
         # memoryview avoids a copy of large arrays
         self.update_bytes(b"D", memoryview(array).cast("B"))
 
@@ -285,30 +286,82 @@ def _decode(node: Any, arrays: Any) -> Any:
 
 
 _JSON_MAGIC = b"HGJSON\n"
+_RAW_MAGIC = b"HGRAW1\n\0"
+_ALIGN = 64
+
+
+def _aligned(n: int) -> int:
+    return (n + _ALIGN - 1) // _ALIGN * _ALIGN
+
+
+def _descr_from_json(descr: Any) -> Any:
+    """A dtype descr back from JSON, which turned its tuples into lists: a structured
+    dtype is a list of (name, descr[, shape]) fields."""
+    if not isinstance(descr, list):
+        return descr
+    fields = []
+    for name, sub, *shape in descr:
+        fields.append((name, _descr_from_json(sub), *(tuple(x) for x in shape)))
+    return fields
 
 
 def dump(value: Any) -> bytes:
-    """Serialise a port-type value to bytes (an uncompressed ``.npz`` holding the arrays and
-    the JSON structure as ``__structure__``; a value without arrays is the JSON structure
-    alone, after a short magic line); no pickle anywhere."""
+    """Serialise a port-type value to bytes; no pickle anywhere.
+
+    The layout: a magic line, the length of a JSON header, the header (the value's
+    structure, and per array its dtype, shape and offset), then every array's raw bytes,
+    each 64-byte aligned, so :func:`load` maps them without copying. A value without arrays
+    is its JSON structure alone, after a short magic line. (Objects written by earlier
+    versions as ``.npz`` still load.)
+    """
     arrays: dict[str, np.ndarray] = {}
     structure = _encode(value, arrays)
-    doc = json.dumps({"format": FORMAT_VERSION, "value": structure}, separators=(",", ":"))
     if not arrays:
+        doc = json.dumps({"format": FORMAT_VERSION, "value": structure}, separators=(",", ":"))
         return _JSON_MAGIC + doc.encode()
-    arrays["__structure__"] = np.frombuffer(doc.encode(), dtype=np.uint8)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return buf.getvalue()
+    layout: dict[str, Any] = {}
+    parts: list[Any] = []
+    offset = 0
+    for key, array in arrays.items():
+        shape = list(array.shape)  # before ascontiguousarray, which makes 0-d arrays 1-d
+        array = np.ascontiguousarray(array)
+        layout[key] = {"descr": np.lib.format.dtype_to_descr(array.dtype), "shape": shape, "offset": offset}
+        parts.append(array.reshape(-1).view(np.uint8))
+        end = offset + array.nbytes
+        offset = _aligned(end)
+        parts.append(bytes(offset - end))
+    header = json.dumps({"format": FORMAT_VERSION, "value": structure, "arrays": layout},
+                        separators=(",", ":")).encode()
+    head = _RAW_MAGIC + len(header).to_bytes(8, "little") + header
+    # one copy of every array, straight into the result
+    return b"".join([head, bytes(_aligned(len(head)) - len(head)), *parts])
 
 
 def load(data: bytes) -> Any:
-    """Inverse of :func:`dump`. Arrays come back read-only views of one buffer."""
+    """Inverse of :func:`dump`. Arrays come back read-only (views of ``data``)."""
     if data[: len(_JSON_MAGIC)] == _JSON_MAGIC:
         doc = json.loads(bytes(data[len(_JSON_MAGIC):]).decode())
         if doc.get("format") != FORMAT_VERSION:
             raise HairgraphError(f"cache format {doc.get('format')} is not {FORMAT_VERSION}")
         return _decode(doc["value"], {})
+    if data[: len(_RAW_MAGIC)] == _RAW_MAGIC:
+        size = int.from_bytes(data[8:16], "little")
+        doc = json.loads(bytes(data[16:16 + size]).decode())
+        if doc.get("format") != FORMAT_VERSION:
+            raise HairgraphError(f"cache format {doc.get('format')} is not {FORMAT_VERSION}")
+        start = _aligned(16 + size)
+        arrays = {}
+        for key, item in doc["arrays"].items():
+            dtype = np.lib.format.descr_to_dtype(_descr_from_json(item["descr"]))
+            shape = tuple(item["shape"])
+            count = math.prod(shape)
+            if count == 0:
+                array = np.empty(shape, dtype)
+            else:
+                array = np.frombuffer(data, dtype, count=count, offset=start + item["offset"]).reshape(shape)
+            array.setflags(write=False)
+            arrays[key] = array
+        return _decode(doc["value"], arrays)
     with np.load(io.BytesIO(data), allow_pickle=False) as npz:
         arrays = {k: npz[k] for k in npz.files}
     doc = json.loads(arrays.pop("__structure__").tobytes().decode())

@@ -82,6 +82,26 @@ def test_hash_distinguishes_dtype_shape_structure_and_type():
     assert content_hash(np.asfortranarray(np.arange(6).reshape(2, 3))) == content_hash(np.arange(6).reshape(2, 3))
 
 
+def test_odd_arrays_round_trip():
+    structured = np.zeros(3, dtype=[("x", "<f4"), ("y", "<i2", (2,)), ("z", [("q", "u1")])])
+    for array in (np.array(3.5), np.zeros((0, 3)), np.eye(2, dtype=">f8"), structured,
+                  np.array(["2020-01-01"], dtype="datetime64[D]"), np.arange(12).reshape(3, 4)[:, ::2]):
+        back = load(dump(array))
+        assert back.dtype == array.dtype and back.shape == array.shape
+        np.testing.assert_array_equal(back, array)
+    assert content_hash(np.array(3.5)) != content_hash(np.array([3.5]))
+
+
+def test_objects_written_as_npz_by_earlier_versions_still_load():
+    import io
+    import json
+
+    buf = io.BytesIO()
+    doc = json.dumps({"format": hairgraph._porttypes.FORMAT_VERSION, "value": {"$array": "a0"}})
+    np.savez(buf, a0=np.arange(4.0), __structure__=np.frombuffer(doc.encode(), np.uint8))
+    np.testing.assert_array_equal(load(buf.getvalue()), np.arange(4.0))
+
+
 def test_canonical_json_normalises_numbers_and_key_order():
     assert canonical_json({"b": 1.0, "a": (1, 2)}) == canonical_json({"a": [1, 2], "b": 1}) == '{"a":[1,2],"b":1}'
     assert canonical_json(float("nan")) != canonical_json(float("inf"))
