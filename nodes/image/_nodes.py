@@ -335,7 +335,7 @@ def extract_strokes(binary: Image, photo: Image | None = None, *, view: str = ""
     return StrokeOutputs(st, Files.from_mapping({f"strokes/{name}.jpg": _debug.encode_jpeg(over)}))
 
 
-@node("image.strokes", version=3)
+@node("image.strokes", version=4)
 def strokes(capture: Capture, shell: Mesh | None = None, *,
             tolerance: Annotated[float, Range(0.0, 1.0)] = DEFAULT_TOLERANCE,
             mask_close: Annotated[int, Range(0, None)] = DEFAULT_CLOSE,
