@@ -124,3 +124,27 @@ def test_gappy_coverage_masks_are_closed(synth):
     n_closed = strokes(synth.single_view_capture(gray, gappy), debug=False).strokes.counts.sum()
     n_raw = strokes(synth.single_view_capture(gray, gappy), mask_close=0, debug=False).strokes.counts.sum()
     assert n_closed > 0.9 * n_solid and n_raw < 0.5 * n_solid
+
+
+def test_step_nodes_compose_to_the_chain(synth):
+    """image.view -> prewitt_edges -> ptile_threshold -> thin -> remove_crossings ->
+    remove_small_regions -> extract_strokes gives image.strokes' strokes of that view."""
+    from hairgraph.nodes.image import (extract_strokes, merge_strokes, prewitt_edges, ptile_threshold,
+                                       remove_crossings, remove_small_regions, thin, view)
+
+    gray, _ = synth.arcs(shape=(90, 100))
+    mask = np.zeros((90, 100), bool)
+    mask[5:85, 8:95] = True
+    cap = synth.single_view_capture(gray, mask, name="front")
+    chain = strokes(cap, debug=False).strokes
+    v = view(cap, name="front")
+    e = prewitt_edges(v.image, v.mask).edges
+    b = ptile_threshold(e).binary
+    s = remove_small_regions(remove_crossings(thin(b).skeleton).binary).binary
+    steps = extract_strokes(s, v.image, view="front").strokes
+    assert steps.views == chain.views
+    assert np.array_equal(steps.counts, chain.counts) and np.array_equal(steps.points, chain.points)
+    both = merge_strokes(steps, chain)
+    assert both.views == ("front",) and len(both.counts) == 2 * len(chain.counts)
+    with pytest.raises(NodeError):
+        view(cap, name="top")
