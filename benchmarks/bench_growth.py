@@ -3,7 +3,10 @@
 100,000 strands x 300 steps of 1 mm in one layer, in a spherical hair region (head r = 60 mm,
 shell r = 90 mm, 1 mm voxels) with a flow around the vertical axis, so that every strand
 takes all its steps. NumPy reference and OpenCL kernel (PoCL here) on the same inputs;
-medians of several runs after a warm-up (kernel build), and their ratio.
+medians of several runs after a warm-up (kernel build), and their ratio. Each run is the
+whole ``grow_layers`` call (grid upload, growth, marking the used voxels, read-back). On a
+shared machine wall time counts other processes' load; the CPU seconds the process used
+(NumPy and PoCL's threads) are printed beside it.
 
     python benchmarks/bench_growth.py [--strands N] [--steps S] [--repeat R]
 """
@@ -46,11 +49,10 @@ def roots_on_head(n: int, r_head=60.0, seed=0) -> np.ndarray:
 
 
 def run(field, roots, steps, backend):
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     points, counts, _ = grow_layers(field, roots, np.ones(len(roots), np.int32), length=float(steps),
                                     backend=backend)
-    dt = time.perf_counter() - t
-    return dt, int((counts - 1).sum()), (points, counts)
+    return time.perf_counter() - t, time.process_time() - cpu, int((counts - 1).sum()), (points, counts)
 
 
 def main() -> None:
@@ -68,14 +70,15 @@ def main() -> None:
     ref = None
     for backend in backends:
         run(field, roots[:1000], args.steps, backend)  # warm-up (kernel build, caches)
-        times, steps = [], 0
+        times, cpus, steps = [], [], 0
         for _ in range(args.numpy_repeat if backend == "numpy" else args.repeat):
-            dt, steps, lines = run(field, roots, args.steps, backend)
+            dt, cpu, steps, lines = run(field, roots, args.steps, backend)
             times.append(dt)
-        med = statistics.median(times)
+            cpus.append(cpu)
+        med, cpu = statistics.median(times), statistics.median(cpus)
         results[backend] = steps / med
-        print(f"{backend:>7}: median {med:.3f} s over {len(times)} runs, {steps} strand-steps, "
-              f"{steps / med / 1e6:.2f} M steps/s")
+        print(f"{backend:>7}: median {med:.3f} s wall ({cpu:.3f} CPU s) over {len(times)} runs, {steps} strand-steps: "
+              f"{steps / med / 1e6:.2f} M steps/s wall, {steps / cpu / 1e6:.2f} M steps per CPU second")
         if ref is None:
             ref = lines
         else:

@@ -5,8 +5,9 @@ of a layer, and an OpenCL kernel (``grow.cl``, one work-item per strand). Both c
 float32 in the same order, so they agree to float tolerance (in practice bit for bit).
 
 The voxel *state* array holds, per voxel, bit 0 = in the current region Omega_l (a hair
-voxel no earlier layer used) and bit 1 = head (the normal phase may cross head voxels just
-above the root, where a voxel centre lies inside the head).
+voxel no earlier layer used), bit 1 = head (the normal phase may cross head voxels just
+above the root, where a voxel centre lies inside the head) and bit 2 = hair (Omega_1, used
+or not: where ``on_exit="pass"`` may still go).
 """
 
 from __future__ import annotations
