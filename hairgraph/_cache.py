@@ -336,6 +336,8 @@ class Cache:
             try:
                 os.unlink(path)
                 removed_entries += 1
+                # its lock too (a run holding it meanwhile can at worst compute the key twice)
+                os.unlink(os.path.join(self._locks, path.name[:2], path.name[: -len(".json")] + ".lock"))
             except OSError:
                 pass
         freed = 0

@@ -172,6 +172,8 @@ def test_info_clear_and_gc(cache_dir):
     out = cache.gc(parse_size("2.5M"))
     assert cache.info()["bytes"] <= parse_size("2.5M") and out["removed_entries"] >= 2
     assert cache.info()["entries"] >= 2  # the most recently used run survives
+    kept = {e.stem for e in cache.entries.glob("*/*.json")}
+    assert {p.stem for p in cache.locks.glob("*/*.lock")} <= kept  # evicted keys' locks went too
     cache.clear()
     assert cache.info() == {**info, "entries": 0, "objects": 0, "bytes": 0}
 
