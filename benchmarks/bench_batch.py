@@ -12,7 +12,6 @@ timed runs; the medians and their ratio are printed, with the cluster's start-up
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import os
 import pathlib
 import statistics
@@ -55,19 +54,16 @@ RECONSTRUCTION = {
 
 def make_captures(folder: pathlib.Path, count: int) -> list[pathlib.Path]:
     """``count`` reduced demo captures (seeds 0..count-1), made once and kept."""
-    from hairgraph import LocalExecutor, execute
+    from hairgraph import execute
 
     inputs = {"strands": 800, "width": 256, "height": 192}
-    overrides = {"head.resolution": 4.0, "head.triangles": 4000, "groom.points": 32}
+    overrides = {"head.resolution": 4.0, "head.triangles": 4000, "groom.points": 32, "capture.backend": "numpy"}
     todo = [s for s in range(count) if not (folder / f"cap{s}" / "capture" / "capture.json").is_file()]
     if todo:
         print(f"making {len(todo)} capture(s) in {folder} (once)", file=sys.stderr, flush=True)
-        with LocalExecutor() as ex, concurrent.futures.ThreadPoolExecutor(2) as pool:
-            runs = [pool.submit(execute, ROOT / "graphs" / "demo.json", {**inputs, "seed": s}, overrides,
-                                out_dir=folder / f"cap{s}", cache=folder / "cache", executor=ex,
-                                outputs=["capture_folder"]) for s in todo]
-            for r in runs:
-                r.result()
+        for s in todo:  # one at a time: pymeshlab (decimation) is not thread-safe
+            execute(ROOT / "graphs" / "demo.json", {**inputs, "seed": s}, overrides, out_dir=folder / f"cap{s}",
+                    cache=folder / "cache", outputs=["capture_folder"])
     return [folder / f"cap{s}" / "capture" for s in range(count)]
 
 

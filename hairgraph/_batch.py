@@ -169,18 +169,20 @@ class BatchObserver:
 
 
 class _CaptureObserver(Observer):
-    """Counts a capture's finished nodes; stops its run when the batch is interrupted."""
+    """Counts a capture's finished nodes; stops its run when the batch is interrupted.
+
+    The engine stops a run on a :class:`KeyboardInterrupt` in its scheduler thread (the
+    thread that called :func:`execute`, which is this capture's) and stops a running node
+    on one raised from its ``ctx.progress``: on the batch's Ctrl-C both are raised from
+    here, once each.
+    """
 
     def __init__(self, capture: CaptureResult, batch: BatchObserver, stop: threading.Event) -> None:
         self.capture = capture
         self.batch = batch
         self.stop = stop
+        self.thread = threading.current_thread()
         self.stopping = False
-
-    def _check_stop(self) -> None:
-        if self.stop.is_set() and not self.stopping:
-            self.stopping = True  # once: the run's own cancellation then reports its nodes
-            raise KeyboardInterrupt("batch interrupted")
 
     def run_started(self, nodes: Mapping[str, str]) -> None:
         self.capture.nodes_total = len(nodes)
@@ -189,10 +191,13 @@ class _CaptureObserver(Observer):
         if state in ("cached", "done"):
             self.capture.nodes_done += 1
             self.batch.capture_progress(self.capture)
-        self._check_stop()
+        if self.stop.is_set() and not self.stopping and threading.current_thread() is self.thread:
+            self.stopping = True  # once: the run's own cancellation then reports its nodes
+            raise KeyboardInterrupt("batch interrupted")
 
     def node_progress(self, node_id: str, done: float, total: float | None, message: str) -> None:
-        self._check_stop()
+        if self.stop.is_set() and threading.current_thread() is not self.thread:
+            raise KeyboardInterrupt("batch interrupted")  # stops the node (its ctx.progress)
 
 
 # --------------------------------------------------------------------------- running

@@ -101,8 +101,29 @@ def _serialize(pv: PortValues) -> tuple[dict[str, Any], list[bytes]]:
     return header, [dump(pv.values)]
 
 
+def _aligned_buffer(frames: list[Any]) -> Any:
+    """The frames as one buffer whose start is 64-byte aligned: :func:`load` maps arrays at
+    aligned offsets of it, and unaligned arrays are refused by some libraries (USD's Vt)."""
+    import numpy as np
+
+    if len(frames) == 1:
+        view = np.frombuffer(frames[0], np.uint8)
+        if view.ctypes.data % 64 == 0:
+            return frames[0]
+    size = sum(memoryview(f).nbytes for f in frames)
+    raw = np.empty(size + 64, np.uint8)
+    start = (-raw.ctypes.data) % 64
+    out = raw[start:start + size]
+    pos = 0
+    for f in frames:
+        chunk = np.frombuffer(f, np.uint8)
+        out[pos:pos + chunk.size] = chunk
+        pos += chunk.size
+    return memoryview(out)
+
+
 def _deserialize(header: dict[str, Any], frames: list[Any]) -> PortValues:
-    data = frames[0] if len(frames) == 1 else b"".join(bytes(f) for f in frames)
+    data = _aligned_buffer(frames)
     for module in header.get("modules", ()):
         try:
             importlib.import_module(module)
@@ -430,7 +451,10 @@ class _DaskRun:
                 self.r._state(nid, "running")
             elif "progress" in msg and rep["status"] == "running":
                 done, total, message = msg["progress"]
-                self.r._progress(nid, done, total, message)
+                try:
+                    self.r._progress(nid, done, total, message)
+                except KeyboardInterrupt:  # an observer stopping a local node: a remote one runs on
+                    pass
 
     # ------------------------------------------------------------------ submitting
     def _node_ref(self, nid: str) -> tuple[str, str]:

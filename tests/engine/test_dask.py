@@ -153,6 +153,14 @@ def test_port_values_travel_in_hairgraphs_format_never_pickle():
     np.testing.assert_array_equal(back.values["out"], pv.values["out"])
     assert back.values["n"] is None and back.hashes == pv.hashes and back.objects == pv.objects
     assert (back.status, back.seconds) == ("done", 1.5)
+    # frames arrive at any address, in pieces: arrays still come out aligned (USD's Vt and
+    # others refuse unaligned buffers)
+    blob = b"".join(bytes(f) for f in frames)
+    shifted = memoryview(bytearray(b"x" + blob))[1:]
+    for pieces in ([shifted], [blob[:7], blob[7:]]):
+        out = deserialize(header, pieces).values["out"]
+        assert out.flags.aligned and memoryview(out).format == "d"  # "=d" when unaligned
+        np.testing.assert_array_equal(out, pv.values["out"])
 
 
 def test_a_failing_node_stops_the_run_with_its_error(dask_ex, tmp_path):
