@@ -328,7 +328,7 @@ def extract_strokes(binary: Image, photo: Image | None = None, *, view: str = ""
     points, counts = split_at_turns(points, counts, max_turn, min_pixels=min_pixels)
     name = view or _stem(binary, "image")
     st = Strokes2D((name,), points, counts, np.zeros(len(counts), np.int32), np.ones(len(counts), np.float32), False)
-    bg = None if photo is None else photo.pixels
+    bg = None if photo is None else display_gray(photo)
     if bg is not None and bg.shape[:2] != b.shape:
         raise NodeError("photo and binary differ in size", input="photo")
     over = _debug.stroke_overlay(points, _tangents(points, counts), b.shape, oriented=False, photo=bg)
@@ -430,7 +430,7 @@ def strokes(capture: Capture, shell: Mesh | None = None, *,
             files[f"seed/{view.name}/split.png"] = _debug.binary_png(st.split)
             files[f"seed/{view.name}/kept.png"] = _debug.binary_png(st.kept)
             over = _debug.stroke_overlay(st.points, _tangents(st.points, st.counts), mask.shape, oriented=False,
-                                         photo=view.image.pixels)
+                                         photo=gray)
             files[f"seed/{view.name}/strokes.jpg"] = _debug.encode_jpeg(over)
     ctx.progress(len(capture.views), len(capture.views), "strokes: done")
     out = Strokes2D(names, _cat(all_points, (0, 2), np.float32), _cat(all_counts, (0,), np.int32),

@@ -213,7 +213,7 @@ def orientation_samples(orientation: OrientationMap, capture: Capture, shell: Me
         for i, name in enumerate(names):
             sel = np.flatnonzero(samples.view_index == i)
             view = capture.view(name)
-            img = _debug.photo_background(view.image.pixels, (view.image.height, view.image.width))
+            img = _debug.photo_background(display_gray(view.image), (view.image.height, view.image.width))
             files[f"samples/{name}.jpg"] = _debug.encode_jpeg(_draw_segments(img, samples.points[off[sel]],
                                                                              samples.points[off[sel] + 1]))
     return SampleOutputs(samples, Files.from_mapping(files))
