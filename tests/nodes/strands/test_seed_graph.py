@@ -4,7 +4,7 @@ import json
 import pathlib
 
 import hairgraph
-from hairgraph._graph import load_graph
+from hairgraph import load_graph
 
 SEED = pathlib.Path(__file__).resolve().parents[3] / "graphs" / "seed.json"
 
