@@ -243,3 +243,37 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_results(tmp_path):
     rep = json.loads(report.read_text())
     assert rep["status"] == "interrupted"
     assert rep["nodes"]["c"]["status"] == "done" and rep["nodes"]["s"]["status"] == "cancelled"
+
+
+def test_live_display_renders_states_times_and_progress():
+    import io
+
+    from rich.console import Console
+
+    from hairgraph._display import LiveObserver
+
+    g = hairgraph.load_graph({"format": "hairgraph/1", "nodes": {
+        "c": {"type": "test.const"},
+        "s": {"type": "test.sleep", "inputs": {"x": "c.out"}, "params": {"seconds": 0.3}},
+        "bad": {"type": "test.fail", "inputs": {"x": "s.out"}}}})
+    out = io.StringIO()
+    obs = LiveObserver(Console(file=out, force_terminal=True, width=120))
+    snapshots = []
+    real_progress = obs.node_progress
+
+    def progress(node_id, done, total, message):
+        real_progress(node_id, done, total, message)
+        if len(snapshots) < 1 and done > 0.1:
+            console = Console(file=io.StringIO(), width=120)
+            console.print(obs._render())
+            snapshots.append(console.file.getvalue())
+
+    obs.node_progress = progress
+    with obs:
+        r = hairgraph.execute(g, cache=None, observer=obs, check=False)
+    assert not r.ok
+    assert "running" in snapshots[0] and "sleeping" in snapshots[0] and "%" in snapshots[0]
+    final = Console(file=io.StringIO(), width=160)
+    final.print(obs._render())
+    text = final.file.getvalue()
+    assert "done" in text and "failed" in text and "broken on purpose" in text
