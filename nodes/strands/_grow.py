@@ -63,9 +63,12 @@ class _Volume:
         state = np.where((labels & VOXEL_HAIR) != 0, IN_REGION | HAIR, np.uint8(0))
         state |= np.where((labels & VOXEL_HEAD) != 0, HEAD, np.uint8(0))
         self.state = np.ascontiguousarray(state, np.uint8).reshape(-1)
-        flow = np.where(field.defined[..., None], field.vectors, 0.0)
-        self.flow = np.ascontiguousarray(flow, np.float32).reshape(-1, 3)
-        self.normals = np.ascontiguousarray(grid.normals, np.float32).reshape(-1, 3)
+        # per voxel (w, N) interleaved, so the kernel fetches both at once
+        self.wn = np.empty((len(self.state), 6), np.float32)
+        self.wn[:, :3] = np.asarray(field.vectors, np.float32).reshape(-1, 3)
+        self.wn[~np.asarray(field.defined, bool).reshape(-1), :3] = 0.0
+        self.wn[:, 3:] = np.asarray(grid.normals, np.float32).reshape(-1, 3)
+        self.flow, self.normals = self.wn[:, :3], self.wn[:, 3:]
 
     def voxel_of(self, p: np.ndarray) -> np.ndarray:
         """Flat voxel index (N,) of float32 points (N, 3), -1 outside the grid."""
@@ -189,8 +192,7 @@ class _OpenCLGrower:
         mf = cl.mem_flags
         self.vol = vol
         self.state = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=vol.state)
-        self.voxels = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
-                                hostbuf=np.ascontiguousarray(np.concatenate([vol.flow, vol.normals], axis=1)))
+        self.voxels = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=vol.wn)
         self.alphas = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(table, np.float32))
         params = np.zeros((), _PARAMS_DTYPE)
         params["ie"] = vol.inv_edge
