@@ -192,8 +192,8 @@ def _light_cell(cam: Camera, offset: int, q):
     u = f * q[0] / q[2] + c
     v = f * q[1] / q[2] + c
     hi = f32(cam.width - 1)
-    ix = np.clip(np.rint(u), f32(0), hi).astype(np.int64)
-    iy = np.clip(np.rint(v), f32(0), hi).astype(np.int64)
+    ix = np.clip(u + f32(0.5), f32(0), hi).astype(np.int64)
+    iy = np.clip(v + f32(0.5), f32(0), hi).astype(np.int64)
     return offset + iy * cam.width + ix
 
 
@@ -232,7 +232,7 @@ def _fast_exp(x):
 
 def _lobe(x, e):
     """x^e for x in [0, 1] (0 for x <= 0), as the kernel's ``lobe``."""
-    return np.where(x > 0, _fast_exp2(e * _fast_log2(np.where(x > 0, x, f32(1)))), f32(0)).astype(f32)
+    return np.where(x > 0, _fast_exp2(e * _fast_log2(np.fmax(x, f32(1e-30)))), f32(0)).astype(f32)
 
 
 def _wave(x):
@@ -306,16 +306,14 @@ def _deep_cumulative(layers: np.ndarray) -> np.ndarray:
 def _hair_optical(first, cum, cell, z):
     """Twin of ``hair_optical``: the hair coverage in front of depth z in each cell."""
     f0 = first[cell]
-    fin = np.isfinite(f0)
-    with np.errstate(invalid="ignore"):
-        d = np.fmax(z - np.where(fin, f0, f32(0)), f32(0)) / f32(DEEP_STEP)
-    k = np.minimum(d.astype(np.int64), DEEP_LAYERS)
+    hit = np.isfinite(f0)
+    z = np.asarray(z, f32)
+    d = np.fmin(np.fmax(z - np.where(hit, f0, z), f32(0)) / f32(DEEP_STEP), f32(DEEP_LAYERS))
+    k = np.minimum(d.astype(np.int64), DEEP_LAYERS - 1)
     base = cell * (DEEP_LAYERS + 1)
-    kk = np.minimum(k, DEEP_LAYERS - 1)
-    ck, ck1 = cum[base + kk], cum[base + kk + 1]
-    inside = ck + (d - kk.astype(f32)) * (ck1 - ck)
-    out = np.where(k >= DEEP_LAYERS, cum[base + DEEP_LAYERS], inside)
-    return np.where(fin, out, f32(0)).astype(f32)
+    a, b = cum[base + k], cum[base + k + 1]
+    inside = a + (d - k.astype(f32)) * (b - a)
+    return np.where(hit, inside, f32(0)).astype(f32)
 
 
 def _maps_numpy(sc: _Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -386,10 +384,9 @@ def _shade_numpy(sc: _Scene, first: np.ndarray, cum: np.ndarray) -> tuple[np.nda
         cell = _light_cell(cam, int(off), q)
         vis = _fast_exp(-density * _hair_optical(first, cum, cell, q[2]))
         ambient_vis = ambient_vis + vis
-        hd = sc.head_maps[cell]
-        with np.errstate(invalid="ignore"):
-            hv = np.clip(f32(1) - (q[2] - hd - f32(sp["head_bias"])) / f32(2), f32(0), f32(1))
-        vis = np.where(np.isfinite(hd), vis * hv, vis) * f32(sp["light_intensity"][li])
+        hd = sc.head_maps[cell]  # inf where no head: the clip gives 1
+        vis = vis * np.clip(f32(1) - (q[2] - hd - f32(sp["head_bias"])) / f32(2), f32(0), f32(1))
+        vis = vis * f32(sp["light_intensity"][li])
         TL = dot(T, L)
         diffuse = np.sqrt(np.fmax(f32(1) - TL * TL, f32(0)))
         H = _unit3(L[0] + Vd[0], L[1] + Vd[1], L[2] + Vd[2])

@@ -59,10 +59,17 @@ static inline float fast_log2(float x)   // x > 0
     return e + p;
 }
 
+// floor for |x| < 2^31 without a library call
+static inline float floor_inline(float x)
+{
+    const float t = (float)(int)x;
+    return x < t ? t - 1.0f : t;
+}
+
 static inline float fast_exp2(float y)
 {
     y = clamp(y, -126.0f, 126.0f);
-    const float fi = floor(y);
+    const float fi = floor_inline(y);
     const float t = y - fi;
     const float p = ((((( 0.00021796271903440356f * t + 0.0012414237717166543f) * t + 0.009681276977062225f) * t
                        + 0.0554824098944664f) * t + 0.24022991955280304f) * t + 0.6931470036506653f) * t + 1.0f;
@@ -72,12 +79,16 @@ static inline float fast_exp2(float y)
 static inline float fast_exp(float x) { return fast_exp2(x * 1.44269504f); }
 
 // x^e for x in [0, 1] (0 for x <= 0)
-static inline float lobe(float x, float e) { return x > 0.0f ? fast_exp2(e * fast_log2(x)) : 0.0f; }
+static inline float lobe(float x, float e)
+{
+    const float v = fast_exp2(e * fast_log2(fmax(x, 1e-30f)));
+    return x > 0.0f ? v : 0.0f;
+}
 
 // a sine-like wave of period 1 (a triangle wave through a cubic), cheaper than sin
 static inline float wave(float x)
 {
-    const float h = 4.0f * fabs(x - floor(x) - 0.5f) - 1.0f;
+    const float h = 4.0f * fabs(x - floor_inline(x) - 0.5f) - 1.0f;
     return h * (1.5f - 0.5f * h * h);
 }
 
@@ -85,8 +96,10 @@ static inline int light_cell(__constant const light_cam_t *L, float3 q)
 {
     const float u = L->f * q.x / q.z + L->c;
     const float v = L->f * q.y / q.z + L->c;
-    const int ix = (int)clamp(rint(u), 0.0f, (float)(L->size - 1));
-    const int iy = (int)clamp(rint(v), 0.0f, (float)(L->size - 1));
+    // nearest cell by truncation after the clamp (rint and floor are library calls on
+    // some devices, which stops the vertex loop from vectorising)
+    const int ix = (int)clamp(u + 0.5f, 0.0f, (float)(L->size - 1));
+    const int iy = (int)clamp(v + 0.5f, 0.0f, (float)(L->size - 1));
     return iy * L->size + ix;
 }
 
@@ -157,29 +170,31 @@ __kernel void splat_opacity(__global const float *P, const int n_vertices,
 // hair optical depth at camera-space depth z of light-map cell: the layers' cumulative
 // coverage (cum holds DEEP_LAYERS + 1 exclusive prefix sums per cell) interpolated within
 // the layer z falls in
+// (branch free, so that the vertex loop vectorises)
 static inline float hair_optical(__global const float *first, __global const float *cum, int cell, float z)
 {
     const float f0 = first[cell];
-    if (!isfinite(f0)) return 0.0f;
-    const float d = fmax(z - f0, 0.0f) / DEEP_STEP;
-    const int k = min((int)d, DEEP_LAYERS);
+    const int hit = f0 < INFINITY;   // finite, or +inf where no hair
+    const float d = fmin(fmax(z - (hit ? f0 : z), 0.0f) / DEEP_STEP, (float)DEEP_LAYERS);
+    const int k = min((int)d, DEEP_LAYERS - 1);
     __global const float *c = cum + cell * (DEEP_LAYERS + 1);
-    if (k >= DEEP_LAYERS) return c[DEEP_LAYERS];
-    return c[k] + (d - (float)k) * (c[k + 1] - c[k]);
+    const float a = c[k], b = c[k + 1];
+    const float inside = a + (d - (float)k) * (b - a);
+    return hit ? inside : 0.0f;
 }
 
-__kernel void shade_vertices(__global const float *P, const int n_vertices,
-                             __global const int *strand_of, __global const int *offsets,
-                             __global const float4 *strand_info,   // albedo rgb, shift jitter
-                             __global const float *strand_phase,
-                             __global const float *widths,         // per vertex mm, or NULL-sized
+__kernel void shade_vertices(__global const float *restrict P, const int n_vertices,
+                             __global const int *restrict strand_of, __global const int *restrict offsets,
+                             __global const float4 *restrict strand_info,   // albedo rgb, shift jitter
+                             __global const float *restrict strand_phase,
+                             __global const float *restrict widths,         // per vertex mm, or NULL-sized
                              const int has_widths,
-                             __constant const shade_params_t *sp,
-                             __constant const light_cam_t *lights,
-                             __global const float *first,          // filtered first-hit maps
-                             __global const float *cum,            // deep opacity prefix sums
-                             __global const float *head_maps,      // head depth maps, inf = none
-                             __global float4 *geo, __global float4 *color)
+                             __constant const shade_params_t *restrict sp,
+                             __constant const light_cam_t *restrict lights,
+                             __global const float *restrict first,          // filtered first-hit maps
+                             __global const float *restrict cum,            // deep opacity prefix sums
+                             __global const float *restrict head_maps,      // head depth maps, inf = none
+                             __global float4 *restrict geo, __global float4 *restrict color)
 {
     // launched with exactly n_vertices work-items and no branches on loads, so that the
     // work-group loop vectorises
@@ -234,8 +249,9 @@ __kernel void shade_vertices(__global const float *P, const int n_vertices,
         const int cell = lights[l].offset + light_cell(&lights[l], q);
         float vis = fast_exp(-sp->density * hair_optical(first, cum, cell, q.z));
         ambient_vis += vis;
+        // no head in the cell: hd = inf and the clamp gives 1
         const float hd = head_maps[cell];
-        if (isfinite(hd)) vis = vis * clamp(1.0f - (q.z - hd - sp->head_bias) / 2.0f, 0.0f, 1.0f);
+        vis = vis * clamp(1.0f - (q.z - hd - sp->head_bias) / 2.0f, 0.0f, 1.0f);
         vis = vis * sp->light_intensity[l];
         const float TL = dot3(T, L);
         const float diffuse = sqrt(fmax(1.0f - TL * TL, 0.0f));
