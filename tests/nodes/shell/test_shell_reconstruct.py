@@ -12,12 +12,12 @@ from hairgraph.nodes.types import Capture
 
 @pytest.fixture(scope="module")
 def cap():
-    return ellipsoid_cap(spacing=10.0, step=1.0)
+    return ellipsoid_cap(spacing=10.0, step=1.0, resolution=1.0)
 
 
 @pytest.fixture(scope="module")
 def noisy_cap():
-    return ellipsoid_cap(spacing=10.0, step=1.0, noise=0.5, seed=1)
+    return ellipsoid_cap(spacing=10.0, step=1.0, noise=0.5, seed=1, resolution=1.0)
 
 
 def errors(shell, truth):
@@ -37,7 +37,7 @@ def assert_outward(shell):
 
 @pytest.fixture(scope="module")
 def sectioned_cap():
-    return ellipsoid_cap(spacing=10.0, step=1.0, layout="sections")
+    return ellipsoid_cap(spacing=10.0, step=1.0, layout="sections", resolution=1.0)
 
 
 @pytest.mark.parametrize("layout", ["meridians", "sections"])
@@ -109,7 +109,7 @@ def test_bad_traces_are_clear_errors():
 
 @pytest.mark.parametrize("method", ["poisson", "sections"])
 def test_reconstruction_is_deterministic(method):
-    _, traces = ellipsoid_cap(spacing=20.0, step=2.0, noise=0.3, seed=2)
+    _, traces = ellipsoid_cap(spacing=20.0, step=2.0, noise=0.3, seed=2, resolution=3.0)
     a = reconstruct_shell(traces, method=method, depth=6)
     b = reconstruct_shell([t.copy() for t in traces], method=method, depth=6)
     assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
