@@ -19,8 +19,8 @@ __all__ = ["PHOTO_LIGHTS", "VIEW_DIRECTIONS", "five_cameras", "perturb_camera", 
 # Studio lighting in camera coordinates (x right, y down, z forward; direction toward the
 # light, intensity): a key light close to the lens, so that the shadows hair casts on the
 # skin fall mostly behind the hair, a fill from the right and a rim light from behind.
-PHOTO_LIGHTS = ((-0.25, -0.35, -1.0, 2.0), (0.6, -0.2, -0.8, 0.6), (0.1, -0.5, 0.85, 1.4))
-PHOTO_AMBIENT = 0.12
+PHOTO_LIGHTS = ((-0.25, -0.35, -1.0, 1.6), (0.6, -0.2, -0.8, 0.5), (0.1, -0.5, 0.85, 1.1))
+PHOTO_AMBIENT = 0.1
 
 # view -> (direction from the target to the camera, image up)
 VIEW_DIRECTIONS = {

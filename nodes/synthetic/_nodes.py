@@ -79,7 +79,7 @@ def head(*, parting: Literal["centre", "side"] = "centre",
                        Polyline3D(model.parting, closed=False))
 
 
-@node("synthetic.groom", version=1)
+@node("synthetic.groom", version=2)
 def groom(head: HeadModel, *, parting: Literal["head", "centre", "side"] = "head",
           length: Annotated[float, Range(20.0, 1000.0)] = 250.0,
           waviness: Annotated[float, Range(0.0, 20.0)] = 1.5,
@@ -147,7 +147,7 @@ def groom(head: HeadModel, *, parting: Literal["head", "centre", "side"] = "head
     return GroomOutputs(strands, Polyline3D(curve, closed=False))
 
 
-@node("synthetic.capture", version=1)
+@node("synthetic.capture", version=2)
 def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None, *,
             width: Annotated[int, Range(16, 16384)] = 2592,
             height: Annotated[int, Range(16, 16384)] = 1944,
@@ -157,7 +157,7 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
             landmark_noise_px: Annotated[float, Range(0.0, 50.0)] = 0.0,
             sensor_noise: Annotated[float, Range(0.0, 0.2)] = 0.01,
             hair_width: Annotated[float, Range(0.005, 2.0)] = 0.2,
-            shadow_density: Annotated[float, Range(0.0, 10.0)] = 0.3,
+            shadow_density: Annotated[float, Range(0.0, 10.0)] = 1.0,
             folder: str = "capture",
             seed: int = 0,
             backend: Literal["auto", "numpy", "opencl"] = "auto",
