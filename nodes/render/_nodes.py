@@ -233,7 +233,8 @@ def contact_sheet(capture: Capture, renders: Files, reference: Optional[Files] =
         cells = [photo, _decode(*rendered[name])]
         if reference is not None:
             cells.append(_decode(*refs[name]) if name in refs else np.zeros_like(photo))
-        cells = [np.clip(fit(c), 0, 1) for c in cells]
+        # 8-bit cells: what the PNG holds, and what OpenCV draws text on
+        cells = [np.ascontiguousarray(np.round(np.clip(fit(c), 0, 1) * 255).astype(np.uint8)) for c in cells]
         if labels:
             for c, col in zip(cells, columns):
                 text = f"{name} {col}"
@@ -241,13 +242,14 @@ def contact_sheet(capture: Capture, renders: Files, reference: Optional[Files] =
                 org = (int(8 * scale) + 2, int(30 * scale) + 2)
                 cv2.putText(c, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), int(3 * scale) + 2,
                             cv2.LINE_AA)
-                cv2.putText(c, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (1, 1, 1), int(scale) + 1, cv2.LINE_AA)
-        gap = np.ones((cell_height, 4, 3), np.float32)
+                cv2.putText(c, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), int(scale) + 1,
+                            cv2.LINE_AA)
+        gap = np.full((cell_height, 4, 3), 255, np.uint8)
         row = cells[0]
         for c in cells[1:]:
             row = np.concatenate([row, gap, c], axis=1)
         rows.append(row)
     width = max(r.shape[1] for r in rows)
-    rows = [np.pad(r, ((0, 4), (0, width - r.shape[1]), (0, 0)), constant_values=1.0) for r in rows]
+    rows = [np.pad(r, ((0, 4), (0, width - r.shape[1]), (0, 0)), constant_values=255) for r in rows]
     sheet = np.concatenate(rows, axis=0)[:-4]
-    return Files.from_mapping({"contact_sheet.png": encode_image(sheet, ".png")})
+    return Files.from_mapping({"contact_sheet.png": encode_image(sheet.astype(np.float32) / 255.0, ".png")})
