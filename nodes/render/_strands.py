@@ -580,14 +580,15 @@ def _map_visibility(sc: _Scene, first: np.ndarray, cum: np.ndarray, X: np.ndarra
     return out, ambient / f32(len(sc.light_cams))
 
 
-def _shade_head(sc: _Scene, raster, head: Mesh, first: np.ndarray, cum: np.ndarray, p: dict):
-    """Lambert shading of the visible head pixels (interpolated vertex normals, the hair's
-    and the head's shadows, ambient): the image under the hair, and the head mask."""
+def _shade_head(sc: _Scene, raster, head: Mesh, first: np.ndarray, cum: np.ndarray, p: dict,
+                seen: np.ndarray):
+    """Lambert shading of the head pixels ``seen`` through the hair (interpolated vertex
+    normals, the hair's and the head's shadows, ambient): the image under the hair."""
     under = np.empty((sc.height, sc.width, 3), f32)
     under[:] = np.asarray(p["background"], f32)
-    mask = raster.face >= 0
+    mask = (raster.face >= 0) & seen
     if not mask.any():
-        return under, mask
+        return under
     X = raster.position[mask].astype(np.float64)
     tri = head.faces[raster.face[mask]]
     A, B, C = (head.vertices[tri[:, k]] for k in range(3))
@@ -605,7 +606,7 @@ def _shade_head(sc: _Scene, raster, head: Mesh, first: np.ndarray, cum: np.ndarr
     for L, intensity, v in zip(sc.shade["light_dir"], sc.shade["light_intensity"], vis):
         light += f32(intensity) * v * np.maximum(np.einsum("ij,j->i", N, L), 0.0).astype(f32)
     under[mask] = light[:, None] * np.asarray(p["skin_color"], f32)
-    return under, mask
+    return under
 
 
 # --------------------------------------------------------------------------- public function
@@ -724,14 +725,17 @@ def render_strands(strands: Strands, camera: Camera, *, head: Mesh | None = None
         geo, color = _shade_numpy(sc, first, cum)
         tile_start, keys, tiles_x = _bin_numpy(sc, geo)
         rgbt = _composite_numpy(sc, geo, color, tile_start, keys, tiles_x, head_depth)
+    rgbt = rgbt.reshape(sc.height, sc.width, 4)
+    T = rgbt[..., 3:4]
     if head is not None:
-        under, head_mask = _shade_head(sc, raster, head, first, cum, params)
+        head_mask = raster.face >= 0
+        # only where the hair leaves the head visible: where the hair is opaque (T <= T_MIN)
+        # its contribution T x skin is below 1/512 and left out, as fragments there are
+        under = _shade_head(sc, raster, head, first, cum, params, seen=T[..., 0] > f32(T_MIN))
     else:
         under = np.empty((sc.height, sc.width, 3), f32)
         under[:] = np.asarray(background, f32)
         head_mask = np.zeros((sc.height, sc.width), bool)
-    rgbt = rgbt.reshape(sc.height, sc.width, 4)
-    T = rgbt[..., 3:4]
     img = np.empty((sc.height, sc.width, 4), f32)
     img[..., :3] = rgbt[..., :3] + T * under
     img[..., 3] = np.where(head_mask, f32(1), f32(1) - T[..., 0])
