@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh import boundary_loops
 from ..types import Mesh
 
 __all__ = ["capped_triangles", "voxelize_solid", "inside_mesh"]
@@ -38,18 +37,56 @@ def _welded(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return v[first], f[keep]
 
 
+def _unwound_boundary_loops(f: np.ndarray) -> list[np.ndarray]:
+    """Boundary loops (edges used by exactly one face) found by walking the boundary edges
+    as an undirected graph, so that faces wound against their neighbours do not break a
+    loop. :func:`hairgraph.nodes.mesh.boundary_loops` walks half-edges in the direction of
+    their faces and gives up on such loops; parity needs every opening closed, and does not
+    care which way a cap is wound."""
+    if len(f) == 0:
+        return []
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1).astype(np.int64)
+    n = int(f.max()) + 1
+    keys, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    keys = keys[counts == 1]
+    edges = np.stack([keys // n, keys % n], 1)
+    neighbours: dict[int, list[int]] = {}
+    for a, b in edges.tolist():
+        neighbours.setdefault(a, []).append(b)
+        neighbours.setdefault(b, []).append(a)
+    used: set[tuple[int, int]] = set()
+    loops = []
+    for a, b in edges.tolist():
+        if (a, b) in used:
+            continue
+        used.add((a, b))
+        loop, prev, cur = [a], a, b
+        while cur != a:
+            loop.append(cur)
+            nxt = next((n for n in neighbours[cur] if (min(cur, n), max(cur, n)) not in used and n != prev), None)
+            if nxt is None:
+                nxt = next((n for n in neighbours[cur] if (min(cur, n), max(cur, n)) not in used), None)
+            if nxt is None:
+                break
+            used.add((min(cur, nxt), max(cur, nxt)))
+            prev, cur = cur, nxt
+        if cur == a and len(loop) >= 3:
+            loops.append(np.array(loop, np.int64))
+    return loops
+
+
 def capped_triangles(mesh: Mesh) -> np.ndarray:
     """The mesh's triangles (M', 3, 3) with every boundary loop capped by a fan.
 
-    Each loop gets a new apex at its centroid and one triangle per boundary edge, wound so
-    that the cap continues the loop's faces' orientation. A closed mesh comes back as is.
+    Each loop gets a new apex at its centroid and one triangle per boundary edge (their
+    winding is arbitrary: parity does not use it). A closed mesh comes back as is.
     """
     v, f = _welded(mesh)
     tris = [v[f]]
-    for loop in boundary_loops(f):
+    loops = _unwound_boundary_loops(f)
+    for loop in loops:
         apex = v[loop].mean(axis=0)
         a, b = v[loop], v[np.roll(loop, -1)]
-        # the boundary half-edge a->b belongs to a face wound a->b; the cap must use b->a
         tris.append(np.stack([np.broadcast_to(apex, a.shape), b, a], axis=1))
     return np.concatenate(tris) if tris else np.zeros((0, 3, 3))
 

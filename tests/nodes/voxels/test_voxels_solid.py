@@ -65,10 +65,14 @@ def test_open_mesh_is_capped_and_winding_does_not_matter():
     keep = m.vertices[m.faces].mean(axis=1)[:, 1] > -20  # cut the bottom off: an open bowl
     opened = mesh_from_arrays(m.vertices, m.faces[keep])
     inward = mesh_from_arrays(m.vertices, m.faces[keep][:, ::-1])
+    mixed_faces = m.faces[keep].copy()
+    flip = np.random.default_rng(0).random(len(mixed_faces)) < 0.5
+    mixed_faces[flip] = mixed_faces[flip][:, ::-1]  # half the faces, the rim's included, wound inward
+    mixed = mesh_from_arrays(m.vertices, mixed_faces)
     origin, edge, shape = (-52.0, -52.0, -52.0), 1.0, (105, 105, 105)
     a = voxelize_solid(opened, origin, edge, shape)
-    b = voxelize_solid(inward, origin, edge, shape)
-    assert np.array_equal(a, b)
+    assert np.array_equal(a, voxelize_solid(inward, origin, edge, shape))
+    assert np.array_equal(a, voxelize_solid(mixed, origin, edge, shape))
     # the rim (faces kept down to y = -20, so the rim is within one face of it) is closed by
     # a nearly flat fan: inside above the rim, outside below it
     c = grid_centers(origin, edge, shape)
