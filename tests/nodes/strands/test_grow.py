@@ -8,7 +8,7 @@ from hairgraph import Context, NodeError
 from hairgraph.nodes import _opencl
 from hairgraph.nodes.follicles._layers import hair_thickness, layer_count
 from hairgraph.nodes.strands import alpha_candidates, grow
-from hairgraph.nodes.types import VOXEL_HAIR, Follicles
+from hairgraph.nodes.types import Follicles
 
 R_HEAD, R_SHELL, Y_CUT = 30.0, 45.0, -10.0  # as in conftest.py
 
