@@ -9,6 +9,12 @@ Helpers
 -------
 :func:`reconstruct_shell`
     A shell through traces: screened Poisson (default) or the paper's horizontal sections.
+
+Accuracy (benchmarks/bench_shell.py: traces 1 cm apart on a known ellipsoidal cap, rebuilt
+to true surface / true to rebuilt, mean and 95th percentile in mm): on exact traces both
+methods are within 0.1 mm; with 0.3 / 0.5 / 1 mm of scanner noise Poisson gives
+0.09 / 0.16 / 0.66-0.77 mean, the sections 0.15-0.17 / 0.26 / 1.0-4.1 (their splines pass
+through the noise, and noisy crossings break sections apart), hence the default.
 """
 
 from ._nodes import from_traces, reconstruct_shell
