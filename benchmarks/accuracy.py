@@ -1,0 +1,129 @@
+"""Accuracy of the paper's pipeline (graphs/seed.json) on a fixed suite of synthetic captures.
+
+    python benchmarks/accuracy.py [--strands 23000] [--paper-size] [--cases straight-centre,...]
+                                  [--out DIR] [--json FILE] [--report]
+
+For each case a synthetic head and ground-truth groom are made (``synthetic.head``,
+``synthetic.groom``), photographed into a capture folder (``synthetic.capture``), and the
+seed graph reconstructs strands from that folder alone; ``strand_metrics`` then compares
+them with the ground truth (contracts.md, "Strand accuracy metrics"), with the capture's
+head and shell for the region metrics. Both stages run through the engine, so a rerun
+reuses the cache. Prints one table row per case (markdown, for the README) and each case's
+full table; ``--json`` writes every metric, ``--report`` each case's HTML report.
+
+Cases (23,000 strands each by default, as the paper's figure):
+
+- ``straight-centre``: long straight hair (400 mm), centre parting;
+- ``bob-side``: a side-parted bob (150 mm, straight);
+- ``wavy``: wavy hair (250 mm, waviness 6 mm), centre parting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import hairgraph
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SEED_GRAPH = ROOT / "graphs" / "seed.json"
+
+#: case name -> (head parameters, groom parameters)
+CASES: dict[str, tuple[dict, dict]] = {
+    "straight-centre": ({"parting": "centre"}, {"length": 400.0, "waviness": 0.0, "volume": 20.0}),
+    "bob-side": ({"parting": "side"}, {"length": 150.0, "waviness": 0.0, "volume": 25.0}),
+    "wavy": ({"parting": "centre"}, {"length": 250.0, "waviness": 6.0, "volume": 25.0}),
+}
+
+
+def synthetic_graph(head_params: dict, groom_params: dict, *, strands: int, width: int, height: int,
+                    seed: int) -> dict:
+    """Head -> groom -> capture folder, as a graph document (outputs: the folder and the truth)."""
+    return {
+        "format": "hairgraph/1",
+        "description": "accuracy suite: a synthetic capture with its ground truth",
+        "nodes": {
+            "head": {"type": "synthetic.head", "params": dict(head_params)},
+            "groom": {"type": "synthetic.groom", "inputs": {"head": "head.head"},
+                      "params": {**groom_params, "count": strands, "seed": seed}},
+            "capture": {"type": "synthetic.capture",
+                        "inputs": {"head": "head.head", "strands": "groom.strands", "parting": "groom.parting"},
+                        "params": {"width": width, "height": height, "seed": seed, "folder": "capture"}},
+        },
+        "outputs": {"capture_folder": "capture.files", "truth": "groom.strands"},
+    }
+
+
+def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out: pathlib.Path,
+             report: bool, log) -> dict:
+    from hairgraph.nodes.capture import load_capture
+    from hairgraph.nodes.eval import report_files, strand_metrics
+
+    head_params, groom_params = CASES[name]
+    case_dir = out / name
+    t0 = time.perf_counter()
+    synth = hairgraph.execute(synthetic_graph(head_params, groom_params, strands=strands, width=width,
+                                              height=height, seed=seed), out_dir=case_dir)
+    truth = synth.outputs["truth"]
+    t1 = time.perf_counter()
+    recon = hairgraph.execute(SEED_GRAPH, inputs={"capture": str(case_dir / "capture"), "strands": strands},
+                              out_dir=case_dir / "reconstruction", outputs=["strands", "groom"])
+    pred = recon.outputs["strands"]
+    t2 = time.perf_counter()
+    capture = load_capture(case_dir / "capture")
+    details: dict = {}
+    metrics = strand_metrics(pred, truth, head=capture.head, shell=capture.shell, details=details)
+    t3 = time.perf_counter()
+    metrics["case"] = {"name": name, "head": head_params, "groom": groom_params, "strands": strands,
+                       "photo_size": [width, height], "seed": seed,
+                       "seconds": {"synthetic": t1 - t0, "reconstruction": t2 - t1, "metrics": t3 - t2}}
+    log(f"{name}: synthetic {t1 - t0:.0f} s, reconstruction {t2 - t1:.0f} s, metrics {t3 - t2:.0f} s")
+    if report:
+        files = report_files(metrics, details, pred, truth, head=capture.head, capture=capture)
+        for rel, blob in files.items():
+            (case_dir / "report" / rel).parent.mkdir(parents=True, exist_ok=True)
+            (case_dir / "report" / rel).write_bytes(blob)
+    return metrics
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--strands", type=int, default=23_000, help="strands per case (23000, as the paper)")
+    ap.add_argument("--paper-size", action="store_true", help="photographs of 2592 x 1944 (default 1296 x 972)")
+    ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated subset of {', '.join(CASES)}")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="out/accuracy", help="where captures, reconstructions and reports go")
+    ap.add_argument("--json", help="write every case's metrics to this JSON file")
+    ap.add_argument("--report", action="store_true", help="write each case's HTML report under OUT/CASE/report")
+    args = ap.parse_args(argv)
+    from hairgraph.nodes.eval import metrics_table, suite_table
+
+    hairgraph.load_plugins()
+    names = [c.strip() for c in args.cases.split(",") if c.strip()]
+    unknown = [c for c in names if c not in CASES]
+    if unknown:
+        print(f"error: unknown cases {unknown}; known: {list(CASES)}", file=sys.stderr)
+        return 2
+    width, height = (2592, 1944) if args.paper_size else (1296, 972)
+    out = pathlib.Path(args.out)
+    results = {}
+    for name in names:
+        results[name] = run_case(name, strands=args.strands, width=width, height=height, seed=args.seed,
+                                 out=out, report=args.report, log=lambda m: print(m, file=sys.stderr))
+        print(f"\n## {name} (done)\n{metrics_table(results[name])}", file=sys.stderr, flush=True)
+        if args.json:  # after every case, so a long suite leaves what it finished
+            pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+            pathlib.Path(args.json).write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    print(f"\nAccuracy of graphs/seed.json, {args.strands} strands per case, photographs {width} x {height}, "
+          f"1 mm segments (F1 signed / unsigned; consistency at 3 mm / 30 deg)\n")
+    print(suite_table(results))
+    for name, m in results.items():
+        print(f"\n## {name}\n{metrics_table(m)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
