@@ -59,16 +59,15 @@ def sample_strands(strands: Strands, segment_length: float = 1.0) -> Samples:
     pts, new_counts, _ = resample_polylines(np.asarray(strands.points, np.float64), counts,
                                             segment_length=float(segment_length))
     new_counts = np.asarray(new_counts, np.int64)
-    offsets = np.concatenate([[0], np.cumsum(new_counts)])
-    is_tip = np.zeros(len(pts), bool)
-    is_tip[offsets[1:][new_counts > 0] - 1] = True
-    start = np.flatnonzero(~is_tip)
-    d = pts[start + 1] - pts[start]
+    pts = pts.astype(np.float32)
+    # segment i runs from point i to i + 1; the one from a tip to the next root is no segment
+    d = pts[1:] - pts[:-1]
     length = np.sqrt(np.einsum("pc,pc->p", d, d))
-    keep = length > 1e-9
-    start, d, length = start[keep], d[keep], length[keep]
-    strand = np.repeat(np.arange(len(new_counts), dtype=np.int64), new_counts)[start]
-    return Samples(pts[start].astype(np.float32), (d / length[:, None]).astype(np.float32), strand, len(counts))
+    keep = length > 1e-6
+    tips = np.cumsum(new_counts)[:-1] - 1  # every tip but the last point's
+    keep[tips[tips >= 0]] = False
+    strand = np.repeat(np.arange(len(new_counts), dtype=np.int64), new_counts)[:-1][keep]
+    return Samples(pts[:-1][keep], d[keep] / length[keep, None], strand, len(counts))
 
 
 def match_samples(query: Samples, ref: Samples, thresholds: Sequence[tuple[float, float]] = DEFAULT_THRESHOLDS, *,
