@@ -164,19 +164,19 @@ def hair_region(head: Mesh, shell: Mesh, scalp: SurfaceRegion | None = None, *,
         step = 2 if np.prod(shape, dtype=np.float64) > 4e6 else 1
         sub = in_head[::step, ::step, ::step]
         dist = distance_transform_edt(~sub, sampling=edge * step).astype(np.float32)
-        hidx = np.nonzero(hair)
-        cidx = [h // step for h in hidx]
-        grad = np.empty((len(hidx[0]), 3), np.float32)
-        for a in range(3):
-            up = list(cidx)
-            dn = list(cidx)
-            up[a] = np.minimum(cidx[a] + 1, sub.shape[a] - 1)
-            dn[a] = np.maximum(cidx[a] - 1, 0)
-            grad[:, a] = dist[tuple(up)] - dist[tuple(dn)]
+        # the coarse gradient spread back over the full grid by strided copies (cheaper
+        # than gathering it per hair voxel)
+        grad = np.empty(shape + (3,), np.float32)
+        for a, g in enumerate(np.gradient(dist)):
+            for dx in range(step):
+                for dy in range(step):
+                    for dz in range(step):
+                        block = grad[dx::step, dy::step, dz::step, a]
+                        block[...] = g[:block.shape[0], :block.shape[1], :block.shape[2]]
         del dist
-        ok = np.linalg.norm(grad, axis=1) > 1e-6 * edge
-        sel = tuple(h[ok] for h in hidx)
-        normal_grid[sel] = grad[ok]
+        ok = hair & (np.einsum("...i,...i->...", grad, grad) > (1e-6 * edge) ** 2)
+        np.copyto(normal_grid, grad, where=ok[..., None])
+        del grad, ok
     length = np.sqrt(np.einsum("...i,...i->...", normal_grid, normal_grid))
     inv = np.divide(1.0, length, out=np.zeros_like(length), where=hair & (length > 0))
     normal_grid *= inv[..., None]
