@@ -6,9 +6,9 @@ loading anything. A miss becomes one Dask task whose key is ``"<node type>-<cach
 (the same computation is one task, whoever asks for it) and whose arguments are the
 futures of its upstream nodes, so values move from worker to worker; only small metadata
 (content hashes, object ids, seconds) and the requested outputs come back to the client.
-A hit whose value a computed node needs is read from the cache on a worker (a ``fetch``
-task under the same key); a cached object found missing or corrupted there is recomputed
-on the cluster. The worker-side task takes the key's lock, checks the cache again (another
+A hit whose value a computed node needs is read from the cache on a worker (a fetch task,
+``"<node type>-<cache key>-cached"``); a cached object found missing or corrupted there is
+recomputed on the cluster. The worker-side task takes the key's lock, checks the cache again (another
 run may have computed the key meanwhile), runs the node and stores its outputs, so a
 rerun with a cache on a shared path reuses every result, and a task re-run because its
 worker died finds what the dead worker already stored.
@@ -286,6 +286,8 @@ def compute_node(node_ref: tuple[str, str], node_id: str, key: str, params: dict
                     if src is not None and values[in_port] is value:  # a pass-through
                         h = src[0].hashes[src[1]]
                         oid = src[0].objects.get(src[1])
+                        if oid is not None and cache is not None and not cache.has_object(oid):
+                            oid = None  # the input's object is gone: store it again
                         break
             if h is None:
                 h = content_hash(value)
@@ -427,7 +429,8 @@ class _DaskRun:
         self.client = executor.client
         self.r = run
         self.cache_root = str(run.cache.root) if run.cache is not None else None
-        self.topic = f"hairgraph-run-{uuid.uuid4().hex}"
+        self.run_id = uuid.uuid4().hex[:12]
+        self.topic = f"hairgraph-run-{self.run_id}"
         self.futures: dict[str, Any] = {}  # node -> future of its PortValues (computed or fetched)
         self.fetched: set[str] = set()  # nodes whose future reads a cache hit
         self.hits: set[str] = set()
@@ -481,8 +484,10 @@ class _DaskRun:
             spec = r.specs[nid]
             objects = {p: r.objects[(nid, p)] for p in spec.outputs}
             hashes = {p: r.hashes[(nid, p)] for p in spec.outputs}
+            # a key of its own: a Dask key must always name the same task with the same
+            # dependencies, and the node's own key may be a computation still known
             fut = self.client.submit(fetch_node, self._node_ref(nid), nid, objects, hashes, self.cache_root,
-                                     key=f"{spec.name}-{r.keys[nid]}")
+                                     key=f"{spec.name}-{r.keys[nid]}-cached")
             self.futures[nid] = fut
             self.fetched.add(nid)
         return fut
@@ -500,7 +505,7 @@ class _DaskRun:
                 inputs[port] = (self._value(src[0]), src[1])
         attempt = self.attempts[nid]
         self.attempts[nid] += 1
-        key = f"{spec.name}-{r.keys[nid]}" + (f"-retry{attempt}" if attempt else "")
+        key = f"{spec.name}-{r.keys[nid]}" + (f"-retry{attempt}-{self.run_id}" if attempt else "")
         fut = self.client.submit(compute_node, self._node_ref(nid), nid, r.keys[nid], r.params[nid], inputs,
                                  self.cache_root, self.topic, key=key)
         self.futures[nid] = fut
@@ -558,6 +563,7 @@ class _DaskRun:
                                 if vals is None:
                                     log.warning("node %s: cached result missing or corrupted; recomputing", nid)
                                     r.reports[nid]["recomputed"] = True
+                                    self.attempts[nid] += 1  # not a task under its key still in memory
                                     self._submit(nid, pending, ac)
                                     continue
                                 r.values[nid] = vals

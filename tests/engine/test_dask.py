@@ -138,6 +138,13 @@ def test_dask_keys_are_node_type_and_cache_key(dask_ex, tmp_path):
     assert expected <= ran
     # the rest is bookkeeping: per-node metadata and nothing else
     assert all(k.startswith("hairgraph-meta-") for k in ran - expected)
+    # a changed parameter: the hits it needs are read from the cache under keys of their own
+    with distributed.get_task_stream(dask_ex.client) as stream:
+        r2 = execute(diamond_graph(n=123, factor=7.0), cache=tmp_path / "cache", executor=dask_ex)
+    ran = {t["key"] for t in stream.data if not t["key"].startswith("hairgraph-meta-")}
+    nodes = r2.report["nodes"]
+    assert ran == {f"{nodes[n]['type']}-{nodes[n]['key']}" for n in ("s", "sum", "f")} | {
+        f"{nodes[n]['type']}-{nodes[n]['key']}-cached" for n in ("tot", "btot")}
 
 
 def test_port_values_travel_in_hairgraphs_format_never_pickle():
@@ -206,7 +213,11 @@ def test_a_lost_cache_object_is_recomputed_on_the_cluster(dask_ex, tmp_path, cal
     (cache.objects / oid[:2] / oid).unlink()
     again = execute(diamond_graph(), cache=cache, executor=dask_ex)
     assert again.ok and again.report["outputs"]["array"]["hash"] == arr["hash"]
-    assert "a" in calls()
+    np.testing.assert_array_equal(again.outputs["array"], first.outputs["array"])
+    # i passes a's array through (one object for both): a runs again, then i finds it stored
+    assert calls() == ["a"] and again.report["nodes"]["i"].get("recomputed")
+    assert cache.has_object(oid)  # stored again: the next run finds every result
+    assert all(n["cache_hit"] for n in execute(diamond_graph(), cache=cache, executor=dask_ex).report["nodes"].values())
 
 
 def test_graph_inputs_that_are_port_values_reach_the_workers(dask_ex):
