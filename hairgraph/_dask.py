@@ -399,8 +399,7 @@ class DaskExecutor(Executor):
             if f.status == "finished":
                 out.set_result(f.result())
             elif f.status == "cancelled":
-                out.cancel()
-                out.set_running_or_notify_cancel()
+                out.set_exception(concurrent.futures.CancelledError(f"task {f.key} was cancelled"))
             else:
                 out.set_exception(f.exception())
 
@@ -433,7 +432,6 @@ class _DaskRun:
         self.topic = f"hairgraph-run-{self.run_id}"
         self.futures: dict[str, Any] = {}  # node -> future of its PortValues (computed or fetched)
         self.fetched: set[str] = set()  # nodes whose future reads a cache hit
-        self.hits: set[str] = set()
         self.inputs_future: Any = None
         self.attempts: collections.Counter = collections.Counter()
         self.lock = threading.Lock()
@@ -567,7 +565,6 @@ class _DaskRun:
                                     self._submit(nid, pending, ac)
                                     continue
                                 r.values[nid] = vals
-                            self.hits.add(nid)
                             finished(nid, "cached", 0.0)
                             continue
                     self._submit(nid, pending, ac)

@@ -349,3 +349,11 @@ def test_demo_graph_at_reduced_size_matches_the_local_executor(dask_ex, tmp_path
     assert names
     for name in names:
         assert (tmp_path / "dask-out" / name).read_bytes() == (tmp_path / "local-out" / name).read_bytes(), name
+
+
+def test_generic_submit_runs_a_callable_on_a_worker(dask_ex):
+    fut = dask_ex.submit(sum, [1, 2, 3])
+    assert fut.result(timeout=60) == 6
+    bad = dask_ex.submit(divmod, 1, 0)
+    with pytest.raises(ZeroDivisionError):
+        bad.result(timeout=60)
