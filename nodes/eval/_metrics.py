@@ -191,7 +191,7 @@ class RegionGrid:
     """The hair region on a regular grid: voxel (i, j, k) centred at ``origin + edge *
     (i, j, k)``; ``region`` (X, Y, Z) bool; ``depth`` (X, Y, Z) float mm from the outside of
     the hair (0 outside); ``head`` (X, Y, Z) bool voxels inside the head (if known);
-    ``source`` says what defined the region."""
+    ``shell`` the voxels inside the shell (if known); ``source`` says what defined the region."""
 
     origin: np.ndarray
     edge: float
@@ -199,6 +199,7 @@ class RegionGrid:
     depth: np.ndarray
     head: np.ndarray
     source: str
+    shell: np.ndarray | None = None
 
     def index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Voxel indices (N, 3) of points and whether each lies inside the grid."""
@@ -248,9 +249,13 @@ def hair_region_grid(truth_points: np.ndarray, *, edge: float = 2.0, head: Mesh 
     origin = lo
     centres_axes = [origin[a] + edge * np.arange(shape[a]) for a in range(3)]
     head_mask = np.zeros(shape, bool)
+    shell_mask = None
     if head is not None:
         from ..voxels import voxelize_solid
         head_mask = voxelize_solid(head, origin, edge, shape)
+    if shell is not None:
+        from ..voxels import voxelize_solid
+        shell_mask = voxelize_solid(shell, origin, edge, shape)
     if grid is not None:
         # nearest grid voxel of every centre of ours
         idx = [np.floor((centres_axes[a] - grid.origin[a]) / grid.edge + 0.5).astype(np.int64) for a in range(3)]
@@ -260,9 +265,8 @@ def hair_region_grid(truth_points: np.ndarray, *, edge: float = 2.0, head: Mesh 
                           np.clip(idx[2], 0, grid.shape[2] - 1))]
         region = sub & ok[0][:, None, None] & ok[1][None, :, None] & ok[2][None, None, :]
         source = "grid"
-    elif shell is not None:
-        from ..voxels import voxelize_solid
-        region = voxelize_solid(shell, origin, edge, shape) & ~head_mask
+    elif shell_mask is not None:
+        region = shell_mask & ~head_mask
         source = "shell"
     else:
         occupied = np.zeros(shape, bool)
@@ -274,7 +278,32 @@ def hair_region_grid(truth_points: np.ndarray, *, edge: float = 2.0, head: Mesh 
     outside = ~region & ~head_mask
     depth = ndimage.distance_transform_edt(~outside) * edge
     depth[~region] = 0.0
-    return RegionGrid(origin, float(edge), region, depth, head_mask, source)
+    return RegionGrid(origin, float(edge), region, depth, head_mask, source, shell_mask)
+
+
+def inside_solid(mesh: Mesh, mask: np.ndarray, region: RegionGrid, points: np.ndarray) -> np.ndarray:
+    """Which points lie inside ``mesh``, given ``mask``, its voxelisation on ``region``'s grid.
+
+    A point in a voxel whose 26 neighbours share its label takes that label; points near
+    the surface (or off the grid) get the exact ray-parity test. Exact but for features
+    thinner than a voxel, and several times faster than testing every point."""
+    from scipy import ndimage
+
+    from ..voxels import inside_mesh
+    cube = np.ones((3, 3, 3), bool)
+    boundary = ndimage.binary_dilation(mask, cube) & ~ndimage.binary_erosion(mask, cube, border_value=0)
+    idx, on_grid = region.index(points)
+    i = idx[on_grid]
+    out = np.zeros(len(points), bool)
+    label = mask[i[:, 0], i[:, 1], i[:, 2]]
+    near = boundary[i[:, 0], i[:, 1], i[:, 2]]
+    decided = np.flatnonzero(on_grid)[~near]
+    out[decided] = label[~near]
+    exact = np.flatnonzero(~on_grid)
+    exact = np.concatenate([exact, np.flatnonzero(on_grid)[near]])
+    if len(exact):
+        out[exact] = inside_mesh(mesh, np.asarray(points, np.float64)[exact])
+    return out
 
 
 def _cv(values: np.ndarray) -> float | None:
@@ -416,15 +445,17 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
         "pred": _ratio(np.sum((pred_counts > 0) & region.region), n_region),
         "truth": _ratio(np.sum((truth_counts > 0) & region.region), n_region),
     }
-    if head is not None or shell is not None:
-        from ..voxels import inside_mesh
     out["inside_head"] = None
     if head is not None and len(ps):
-        inside = inside_mesh(head, ps.positions)
+        inside = inside_solid(head, region.head, region, ps.positions)
         out["inside_head"] = {"points": int(inside.sum()), "fraction": float(inside.mean())}
     out["outside_shell"] = None
     if shell is not None and len(ps):
-        outside = ~inside_mesh(shell, ps.positions)
+        if region.shell is None:  # the region came from a grid: voxelise the shell here
+            from ..voxels import voxelize_solid
+            region = dataclasses.replace(region, shell=voxelize_solid(shell, region.origin, region.edge,
+                                                                      region.region.shape))
+        outside = ~inside_solid(shell, region.shell, region, ps.positions)
         out["outside_shell"] = {"points": int(outside.sum()), "fraction": float(outside.mean())}
     if details is not None:
         details.update(region=region, surface=surface)

@@ -209,3 +209,19 @@ def test_numpy_and_opencl_matching_agree_on_random_hair():
     np.testing.assert_array_equal(finite, np.isfinite(b["nearest_distance"]))
     np.testing.assert_allclose(a["nearest_distance"][finite], b["nearest_distance"][finite], atol=1e-4)
     np.testing.assert_allclose(a["nearest_cos"][finite], b["nearest_cos"][finite], atol=1e-5)
+
+
+def test_inside_solid_agrees_with_the_exact_test():
+    from hairgraph.nodes.eval._metrics import hair_region_grid, inside_solid
+    from hairgraph.nodes.voxels import inside_mesh
+
+    rng = np.random.default_rng(2)
+    head = _sphere(30.0, (0, 0, 0), n=32)
+    pts = rng.uniform(-45, 45, (20000, 3))
+    region = hair_region_grid(pts, edge=2.0, head=head)
+    fast = inside_solid(head, region.head, region, pts)
+    exact = inside_mesh(head, pts)
+    assert 0.1 < exact.mean() < 0.9
+    np.testing.assert_array_equal(fast, exact)
+    far = np.array([[500.0, 0, 0], [0, 0, 0]])  # off the grid and in the middle
+    assert inside_solid(head, region.head, region, far).tolist() == [False, True]
