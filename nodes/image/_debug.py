@@ -20,12 +20,21 @@ __all__ = [
 ]
 
 
+def to_uint8(pixels: np.ndarray) -> np.ndarray:
+    """Non-negative float [0, 1] pixels to 8 bits (rounded, saturated)."""
+    import cv2
+
+    p = np.asarray(pixels)
+    if p.dtype == bool:
+        return p.astype(np.uint8) * 255
+    return cv2.convertScaleAbs(np.ascontiguousarray(p, np.float32), alpha=255.0)
+
+
 def encode_png(pixels: np.ndarray) -> bytes:
     """8-bit PNG bytes of float [0, 1] pixels (H x W or H x W x 3 RGB); fast compression."""
     import cv2
 
-    a = np.clip(np.asarray(pixels, np.float32), 0.0, 1.0)
-    a = (a * 255.0 + 0.5).astype(np.uint8)
+    a = to_uint8(pixels)
     if a.ndim == 3:
         a = a[..., ::-1]  # RGB -> BGR for OpenCV
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(a), [cv2.IMWRITE_PNG_COMPRESSION, 1])
@@ -36,8 +45,7 @@ def encode_jpeg(pixels: np.ndarray, quality: int = 92) -> bytes:
     """JPEG bytes of float [0, 1] RGB pixels (for large colour overlays)."""
     import cv2
 
-    a = np.clip(np.asarray(pixels, np.float32), 0.0, 1.0)
-    a = (a * 255.0 + 0.5).astype(np.uint8)
+    a = to_uint8(pixels)
     if a.ndim == 3:
         a = a[..., ::-1]
     ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(a), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
@@ -54,7 +62,7 @@ def gray_png(values: np.ndarray, *, scale: float | None = None) -> bytes:
 
 
 def binary_png(binary: np.ndarray) -> bytes:
-    return encode_png(np.asarray(binary, np.float32))
+    return encode_png(np.asarray(binary, bool))
 
 
 def hue_rgb(hue: np.ndarray, value: np.ndarray | float = 1.0, saturation: float = 1.0) -> np.ndarray:
