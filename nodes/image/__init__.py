@@ -6,7 +6,8 @@ images are single-channel 0/1 float Images): ``image.prewitt_edges`` (eq 1-2, on
 ``image.ptile_threshold`` (eq 3-4), ``image.thin`` (Hilditch), ``image.remove_crossings``
 (eq 5), ``image.remove_small_regions`` (theta), ``image.extract_strokes``; and the chain over
 all views of a capture, ``image.strokes``. ``image.view`` gives one view's photograph and
-mask to the step nodes, ``image.merge_strokes`` joins the strokes of several views.
+mask to the step nodes, ``image.merge_strokes`` joins the strokes of several views, and
+``image.draw_strokes`` draws any strokes (oriented ones by direction) over the photographs.
 
 Dense path: ``image.gabor_orientation`` (orientation and confidence from a Gabor filter
 bank) and ``image.orientation_samples`` (oriented two-point strokes from it, directed away
@@ -20,11 +21,11 @@ from ._nodes import (BinaryOutputs, EdgeOutputs, SkeletonOutputs, StrokeOutputs,
                      ptile_threshold, remove_crossings, remove_small_regions, strokes, thin)
 from ._orientation import (OrientationOutputs, SampleOutputs, gabor_orientation, orientation_samples,
                            relative_confidence)
-from ._views import ViewOutputs, merge_strokes, view
+from ._views import ViewOutputs, draw_strokes, merge_strokes, view
 
 __all__ = [
     "prewitt_edges", "ptile_threshold", "thin", "remove_crossings", "remove_small_regions", "extract_strokes",
-    "strokes", "gabor_orientation", "orientation_samples", "view", "merge_strokes",
+    "strokes", "gabor_orientation", "orientation_samples", "view", "merge_strokes", "draw_strokes",
     "EdgeOutputs", "BinaryOutputs", "SkeletonOutputs", "StrokeOutputs", "OrientationOutputs", "SampleOutputs",
     "ViewOutputs", "polyline_tangents", "split_at_turns", "view_hair_mask", "relative_confidence",
 ]

@@ -1,5 +1,6 @@
 """Glue for building the paper's chain from the single-step nodes in a graph: one view's
-photograph and hair mask as Images, and strokes of several views merged into one set."""
+photograph and hair mask as Images, strokes of several views merged into one set, and any
+strokes drawn over the photographs."""
 
 from __future__ import annotations
 
@@ -7,12 +8,12 @@ from typing import Annotated, NamedTuple
 
 import numpy as np
 
-from hairgraph import Context, NodeError, Range, node
+from hairgraph import Context, Files, NodeError, Range, node
 from hairgraph.nodes.types import Capture, Image, Mesh, Strokes2D
 
 from ._mask import mask_image, view_hair_mask
 
-__all__ = ["ViewOutputs", "view", "merge_strokes"]
+__all__ = ["ViewOutputs", "view", "merge_strokes", "draw_strokes"]
 
 
 class ViewOutputs(NamedTuple):
@@ -111,3 +112,61 @@ def merge_strokes(first: Strokes2D, second: Strokes2D, *, ctx: Context) -> Strok
                      np.concatenate([first.view_index, vi2]).astype(np.int32),
                      np.concatenate([first.weights, second.weights]).astype(np.float32),
                      bool(first.oriented and second.oriented))
+
+
+@node("image.draw_strokes", version=1)
+def draw_strokes(strokes: Strokes2D, capture: Capture, *, ctx: Context) -> Files:
+    """Strokes coloured by direction over each view's photograph (a debug picture).
+
+    Parameters
+    ----------
+    strokes : Strokes2D
+        Strokes or samples, e.g. from flow.orient_strokes or image.orientation_samples.
+    capture : Capture
+        The photographs the strokes were found in.
+
+    Returns
+    -------
+    Files
+        ``draw/<view>.jpg`` per view. Oriented strokes: hue = direction of travel (red =
+        toward +u, i.e. right; yellow-green = down; cyan = left; violet = up); unoriented:
+        hue = twice the angle (red = horizontal, cyan = vertical).
+
+    Notes
+    -----
+    Tangents are least-squares slopes over four points on either side (two-point samples:
+    their own direction). The parting stroke is drawn in white in its own view.
+
+    Examples
+    --------
+    >>> from hairgraph.nodes.types import Camera, View
+    >>> cam = Camera(np.eye(3), np.zeros(0), np.eye(3), np.zeros(3), 8, 8)
+    >>> cap = Capture((View("top", Image(np.zeros((8, 8, 1), np.float32)), cam),), None, None, None,
+    ...               np.zeros((0, 3)), "top", np.zeros((0, 2)))
+    >>> s = Strokes2D(("top",), np.array([[1, 1], [5, 1]], np.float32), np.array([2], np.int32),
+    ...               np.zeros(1, np.int32), np.ones(1, np.float32), True)
+    >>> draw_strokes(s, cap).names
+    ('draw/top.jpg',)
+    """
+    import cv2
+
+    from . import _debug
+    from ._extract import polyline_tangents
+    from ._mask import display_gray
+
+    tangents = polyline_tangents(strokes.points, strokes.counts)
+    sid = np.repeat(np.arange(len(strokes.counts)), strokes.counts)
+    files = {}
+    for i, name in enumerate(strokes.views):
+        try:
+            v = capture.view(name)
+        except KeyError:
+            raise NodeError(f"strokes of view {name!r}, which the capture does not have", input="strokes") from None
+        sel = strokes.view_index[sid] == i if len(sid) else np.zeros(0, bool)
+        over = _debug.stroke_overlay(strokes.points[sel], tangents[sel], (v.image.height, v.image.width),
+                                     oriented=strokes.oriented, photo=display_gray(v.image))
+        if name == capture.parting_view and len(capture.parting_stroke) > 1:
+            poly = np.rint(np.asarray(capture.parting_stroke, np.float64) * 16).astype(np.int32)
+            cv2.polylines(over, [poly], False, (1.0, 1.0, 1.0), 1, cv2.LINE_AA, 4)
+        files[f"draw/{name}.jpg"] = _debug.encode_jpeg(over)
+    return Files.from_mapping(files)

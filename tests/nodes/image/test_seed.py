@@ -148,3 +148,22 @@ def test_step_nodes_compose_to_the_chain(synth):
     assert both.views == ("front",) and len(both.counts) == 2 * len(chain.counts)
     with pytest.raises(NodeError):
         view(cap, name="top")
+
+
+def test_draw_strokes_colours_by_direction(synth):
+    from hairgraph.nodes.image import draw_strokes
+    from hairgraph.nodes.types import Strokes2D
+
+    cap = synth.single_view_capture(np.zeros((30, 60), np.float32), name="top", parting=[[2, 2], [2, 28]])
+    right = np.stack([np.arange(5, 55), np.full(50, 8)], axis=1)
+    left = np.stack([np.arange(55, 5, -1), np.full(50, 20)], axis=1)
+    pts = np.concatenate([right, left]).astype(np.float32)
+    s = Strokes2D(("top",), pts, np.array([50, 50], np.int32), np.zeros(2, np.int32), np.ones(2, np.float32), True)
+    files = draw_strokes(s, cap)
+    assert files.names == ("draw/top.jpg",)
+    bgr = cv2.imdecode(np.frombuffer(files.blobs[0], np.uint8), cv2.IMREAD_COLOR).astype(int)
+    b, g, r = bgr[8, 20:40].mean(axis=0)
+    assert r > g + 60 and r > b + 60  # toward +u: red (JPEG blurs the chroma of 1 px lines)
+    b, g, r = bgr[20, 20:40].mean(axis=0)
+    assert g > r + 60 and b > r + 60  # toward -u: cyan
+    assert bgr[5:25, 2].mean() > 100 and bgr[5:25, 10].mean() < 30  # the parting in white
