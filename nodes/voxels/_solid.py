@@ -4,8 +4,8 @@ Both tests cast rays along +Z and count how many triangles each ray crosses abov
 query (odd = inside). Parity ignores the winding, so inward-wound or inconsistently wound
 meshes work. Open meshes (a head scanned without the neck or the eyes) are closed first:
 every boundary loop is capped with a fan of triangles to the loop's centroid
-(:func:`capped_triangles`), which closes the opening with a cone, as a surgeon's stitch
-would, whatever the loop's shape. Rays are shifted by a tiny irrational fraction of a
+(:func:`capped_triangles`), which closes the opening with a cone whatever the loop's
+shape (for a neck opening: a shallow cone across the neck). Rays are shifted by a tiny irrational fraction of a
 voxel, so a ray through a vertex or along an edge (mesh vertices on grid positions are
 common in synthetic data) has probability zero.
 """
