@@ -8,7 +8,8 @@ Every strand is integrated in lock step (one NumPy operation per step for all st
 3. each strand keeps outside the head by an offset that grows with its layer depth: strands
    rooted near the parting lie outermost (offset ``volume``), those rooted far from it
    (the hairline, the nape) next to the scalp (paper §6.1: layer 1 hugs the shell);
-4. waves are a sideways oscillation of the direction, in phase over neighbouring roots;
+4. waves are a sideways oscillation of the direction, in step within a lock of
+   neighbouring roots;
 5. a final pass pushes any point nearer the head than ``clearance`` back out.
 """
 
@@ -78,13 +79,20 @@ def layer_numbers(distance: np.ndarray, layers: int) -> np.ndarray:
     return np.clip(j, 1, layers).astype(np.int32)
 
 
-def _wave_phase(roots: np.ndarray, rng: np.random.Generator, wavelength: float) -> np.ndarray:
-    """A smooth random phase over the scalp (a few plane waves), so that neighbouring
-    strands wave together in locks, plus a little per-strand jitter."""
-    k = _unit(rng.normal(size=(6, 3))) * (2 * np.pi / wavelength)
-    offsets = rng.uniform(0, 2 * np.pi, 6)
-    phase = np.sin(roots @ k.T + offsets).sum(axis=1) * 1.2
-    return phase + rng.normal(scale=0.35, size=len(roots))
+class _WavePhase:
+    """The phase of the waves: 2 pi (-y) / wavelength at the strand's current point, plus an
+    offset per lock: a smooth random function of the root (plane waves of 25 mm). Strands of
+    one lock stay parallel and wave together, neighbouring locks wave out of step, as real
+    hair does (a per-strand phase would make every strand cross its neighbours)."""
+
+    def __init__(self, roots: np.ndarray, rng: np.random.Generator, wavelength: float) -> None:
+        k = _unit(rng.normal(size=(6, 3))) * (2 * np.pi / 25.0)
+        self.lock = 1.3 * np.sin(roots @ k.T + rng.uniform(0, 2 * np.pi, 6)).sum(axis=1)
+        self.lock += rng.normal(scale=0.15, size=len(roots))
+        self.wavelength = wavelength
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        return -2 * np.pi * p[:, 1] / self.wavelength + self.lock
 
 
 def grow_groom(head: HeadModel, parting: np.ndarray, *, count: int = 23000, length: float = 250.0,
@@ -116,9 +124,9 @@ def grow_groom(head: HeadModel, parting: np.ndarray, *, count: int = 23000, leng
 
     lengths = length * np.clip(1.0 + 0.07 * rng.normal(size=count), 0.75, 1.2)
     step = lengths / (points - 1)
-    phase = _wave_phase(roots, rng, 80.0)
+    phase = _WavePhase(roots, rng, wavelength)
     amp = 2 * np.pi * waviness / wavelength  # direction swing giving a wave of +-waviness mm
-    jitter = rng.normal(size=(points, count, 3)).astype(np.float32) * 0.03
+    jitter = rng.normal(size=(points, count, 3)).astype(np.float32) * 0.015
 
     pts = np.empty((points, count, 3), np.float64)
     pts[0] = roots
@@ -137,7 +145,7 @@ def grow_groom(head: HeadModel, parting: np.ndarray, *, count: int = 23000, leng
         lift = np.clip((target - s) / np.maximum(target, 1.0), -0.3, 1.0)[:, None]
         want = _unit(w_flow * 1.5 * flow + (1.0 - w_flow) * g_t + lift * n + _face_push(p))
         side = _unit(np.cross(d, n))
-        wave = amp * np.minimum(arc / 40.0, 1.0)[:, None] * np.cos(2 * np.pi * arc / wavelength + phase)[:, None]
+        wave = amp * np.minimum(arc / 40.0, 1.0)[:, None] * np.cos(phase(p))[:, None]
         turn = np.clip(step / 6.0, 0.05, 0.6)[:, None]
         d = _unit(d + turn * (want - d) + wave * side * turn + jitter[i])
         q0 = p + step[:, None] * d
