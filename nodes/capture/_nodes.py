@@ -52,6 +52,35 @@ def load(*, path: Folder, clean: bool = True, ctx: Context) -> CaptureOutputs:
     """
     capture = load_capture(path, clean=clean, ctx=ctx)
     ctx.log.info("%s: %d views, head %d vertices", path, len(capture.views), len(capture.head.vertices))
+    return unpack(capture)
+
+
+@node("capture.unpack", version=1)
+def unpack(capture: Capture) -> CaptureOutputs:
+    """The parts of a capture made in the graph (e.g. by ``synthetic.capture``), as
+    ``capture.load`` gives them for a capture folder.
+
+    Parameters
+    ----------
+    capture : Capture
+        Any capture.
+
+    Returns
+    -------
+    CaptureOutputs
+        ``capture`` (the same value, so its cache hash passes through), ``head`` and
+        ``scalp_boundary``, so that a pipeline written against ``capture.load`` runs unchanged.
+
+    Notes
+    -----
+    Paper §2: the head model and the traced follicle region are inputs of the method.
+
+    Examples
+    --------
+    >>> out = unpack(capture)  # doctest: +SKIP
+    >>> out.head is capture.head  # doctest: +SKIP
+    True
+    """
     return CaptureOutputs(capture, capture.head, Polyline3D(capture.scalp_boundary, closed=True))
 
 

@@ -210,6 +210,17 @@ def test_nodes(tmp_path):
     assert node_spec("capture.load").params["path"].path_kind == "folder"
 
 
+def test_unpack_gives_what_load_gives():
+    from hairgraph.nodes.capture import unpack
+
+    cap = make_capture()
+    out = unpack(cap)
+    assert out.capture is cap and out.head is cap.head
+    assert out.scalp_boundary.closed
+    np.testing.assert_array_equal(out.scalp_boundary.points, cap.scalp_boundary)
+    assert node_spec("capture.unpack").outputs.keys() == node_spec("capture.load").outputs.keys()
+
+
 def test_schema_file_is_the_one_the_loader_uses():
     import pathlib
 
