@@ -101,14 +101,17 @@ def load_mesh(path, *, clean: bool = True, units: str | None = None, up_axis: st
 def _read_meshlab(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
     import pymeshlab
 
-    ms = pymeshlab.MeshSet()
-    try:
-        ms.load_new_mesh(str(path))
-    except pymeshlab.PyMeshLabException as e:
-        detail = " ".join(str(e).split())
-        raise NodeError(f"{path}: not a readable mesh ({detail})", input="path") from None
-    m = ms.current_mesh()
-    return np.array(m.vertex_matrix(), np.float64), np.array(m.face_matrix(), np.int64).reshape(-1, 3)
+    from .._meshlab import meshlab_lock
+
+    with meshlab_lock:
+        ms = pymeshlab.MeshSet()
+        try:
+            ms.load_new_mesh(str(path))
+        except pymeshlab.PyMeshLabException as e:
+            detail = " ".join(str(e).split())
+            raise NodeError(f"{path}: not a readable mesh ({detail})", input="path") from None
+        m = ms.current_mesh()
+        return np.array(m.vertex_matrix(), np.float64), np.array(m.face_matrix(), np.int64).reshape(-1, 3)
 
 
 def _read_usd(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray, float, str]:

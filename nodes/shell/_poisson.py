@@ -67,13 +67,16 @@ def poisson_shell(traces: list[np.ndarray], *, center=None, depth: int = 8, samp
     spacing = max(trace_spacing(pts, owner), sample_step)
     c = fit_sphere_center(pts) if center is None else np.asarray(center, np.float64)
     normals = _pca_normals(pts, owner, c)
-    ms = pymeshlab.MeshSet()
-    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=pts, v_normals_matrix=normals))
-    ms.generate_surface_reconstruction_screened_poisson(depth=int(depth), preclean=False, samplespernode=1.5,
-                                                        pointweight=4.0, threads=1)
-    m = ms.current_mesh()
-    v = np.asarray(m.vertex_matrix(), np.float64)
-    f = np.asarray(m.face_matrix(), np.int64)
+    from .._meshlab import meshlab_lock
+
+    with meshlab_lock:
+        ms = pymeshlab.MeshSet()
+        ms.add_mesh(pymeshlab.Mesh(vertex_matrix=pts, v_normals_matrix=normals))
+        ms.generate_surface_reconstruction_screened_poisson(depth=int(depth), preclean=False, samplespernode=1.5,
+                                                            pointweight=4.0, threads=1)
+        m = ms.current_mesh()
+        v = np.asarray(m.vertex_matrix(), np.float64)
+        f = np.asarray(m.face_matrix(), np.int64)
     if len(f) == 0:
         raise NodeError("screened Poisson produced no surface from the traces", input="traces")
 
