@@ -21,6 +21,9 @@ _SHADE = np.dtype([("R", "<f4", 9), ("t", "<f4", 3), ("fx", "<f4"), ("fy", "<f4"
                    ("root_width", "<f4"), ("tip_width", "<f4"), ("f_mean", "<f4"), ("head_bias", "<f4")])
 
 
+_LANES = 8  # vertices per work-item of shade_vertices (LANES in strands.cl)
+
+
 def _program(n_lights: int):
     src = pathlib.Path(__file__).with_name("strands.cl").read_text()
     return _opencl.build_program(src, (f"-DN_LIGHTS={int(n_lights)}", f"-DDEEP_LAYERS={S.DEEP_LAYERS}",
@@ -131,8 +134,9 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     color_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
     cl.enqueue_fill_buffer(queue, geo_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
     cl.enqueue_fill_buffer(queue, color_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
+    lanes = ((V + _LANES - 1) // _LANES,)
     cl.Kernel(prog, "shade_vertices")(
-        queue, gsize, None, P, n_v, strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase),
+        queue, lanes, None, P, n_v, strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase),
         widths_buf, np.int32(has_widths), params_buf, lights, first_buf, ro(cum), ro(sc.head_maps),
         geo_buf, color_buf)
     stage("vertices")
@@ -197,7 +201,7 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
     color_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=color)
     has_widths = sc.widths is not None
     cl.Kernel(prog, "shade_vertices")(
-        queue, (V,), None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of), ro(sc.offsets),
+        queue, ((V + _LANES - 1) // _LANES,), None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of), ro(sc.offsets),
         ro(sc.strand_info), ro(sc.strand_phase), ro(sc.widths if has_widths else np.zeros(1, np.float32)),
         np.int32(has_widths), ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(cum), ro(sc.head_maps),
         geo_buf, color_buf)

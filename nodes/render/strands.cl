@@ -167,6 +167,42 @@ __kernel void splat_opacity(__global const float *P, const int n_vertices,
     }
 }
 
+// ---- 8-wide versions for the light loop of shade_vertices: the same operations in the same
+// order as the scalar ones (so the results are identical), written on float8 because the
+// work-item loop does not vectorise by itself here
+#define LANES 8
+typedef float8 vfloat;
+typedef int8 vint;
+
+static inline vfloat fast_log2_v(vfloat x)
+{
+    const vint bits = as_int8(x);
+    const vfloat e = convert_float8((bits >> 23) - 127);
+    const vfloat t = as_float8((bits & 0x007fffff) | 0x3f800000) - 1.0f;
+    const vfloat p = ((((( -0.025790711864829063f * t + 0.12146852910518646f) * t - 0.2773372232913971f) * t
+                        + 0.45715612173080444f) * t - 0.7180331945419312f) * t + 1.4425348043441772f) * t;
+    return e + p;
+}
+
+static inline vfloat fast_exp2_v(vfloat y)
+{
+    y = clamp(y, -126.0f, 126.0f);
+    const vfloat tr = convert_float8(convert_int8(y));
+    const vfloat fi = select(tr, tr - 1.0f, y < tr);
+    const vfloat t = y - fi;
+    const vfloat p = ((((( 0.00021796271903440356f * t + 0.0012414237717166543f) * t + 0.009681276977062225f) * t
+                        + 0.0554824098944664f) * t + 0.24022991955280304f) * t + 0.6931470036506653f) * t + 1.0f;
+    return as_float8(as_int8(p) + (convert_int8(fi) << 23));
+}
+
+static inline vfloat fast_exp_v(vfloat x) { return fast_exp2_v(x * 1.44269504f); }
+
+static inline vfloat lobe_v(vfloat x, float e)
+{
+    const vfloat v = fast_exp2_v(e * fast_log2_v(fmax(x, 1e-30f)));
+    return select((vfloat)(0.0f), v, x > 0.0f);
+}
+
 // hair optical depth at camera-space depth z of light-map cell: the layers' cumulative
 // coverage (cum holds DEEP_LAYERS + 1 exclusive prefix sums per cell) interpolated within
 // the layer z falls in
@@ -196,83 +232,136 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
                              __global const float *restrict head_maps,      // head depth maps, inf = none
                              __global float4 *restrict geo, __global float4 *restrict color)
 {
-    // launched with exactly n_vertices work-items and no branches on loads, so that the
-    // work-group loop vectorises
-    const int i = get_global_id(0);
-    const int s = strand_of[i];
-    const int o0 = offsets[s], o1 = offsets[s + 1];
-    const float3 p = vload3(i, P);
+    // LANES consecutive vertices per work-item: the per-vertex part is scalar, the light
+    // loop (most of the work) runs on all lanes at once
+    const int i0 = get_global_id(0) * LANES;
+    float Px[LANES], Py[LANES], Pz[LANES], Tx[LANES], Ty[LANES], Tz[LANES], Vx[LANES], Vy[LANES], Vz[LANES];
+    float Nx[LANES], Ny[LANES], Nz[LANES], T1x[LANES], T1y[LANES], T1z[LANES], T2x[LANES], T2y[LANES], T2z[LANES];
+    float Ar[LANES], Ag[LANES], Ab[LANES];
+    for (int k = 0; k < LANES; ++k) {
+        const int i = min(i0 + k, n_vertices - 1);   // tail lanes repeat the last vertex, unstored
+        const int s = strand_of[i];
+        const int o0 = offsets[s], o1 = offsets[s + 1];
+        const float3 p = vload3(i, P);
 
-    // tangent: mean of the unit directions of the neighbouring segments
-    const float3 nxt = (vload3(min(i + 1, n_vertices - 1), P) - p) * (float)(i + 1 < o1);
-    const float3 prv = (p - vload3(max(i - 1, 0), P)) * (float)(i > o0);
-    const float3 un = unit3(nxt), up = unit3(prv);
-    const float3 T = unit3((float3)(un.x + up.x, un.y + up.y, un.z + up.z));
+        // tangent: mean of the unit directions of the neighbouring segments
+        const float3 nxt = (vload3(min(i + 1, n_vertices - 1), P) - p) * (float)(i + 1 < o1);
+        const float3 prv = (p - vload3(max(i - 1, 0), P)) * (float)(i > o0);
+        const float3 un = unit3(nxt), up = unit3(prv);
+        const float3 T = unit3((float3)(un.x + up.x, un.y + up.y, un.z + up.z));
 
-    // projection through the camera, with OpenCV distortion
-    const float3 xc = xform(sp->R, sp->t, p);
-    float xn = xc.x / xc.z, yn = xc.y / xc.z;
-    if (sp->has_dist) {
-        const float k1 = sp->dist[0], k2 = sp->dist[1], p1 = sp->dist[2], p2 = sp->dist[3], k3 = sp->dist[4];
-        const float r2 = xn * xn + yn * yn;
-        const float radial = 1.0f + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
-        const float xd = xn * radial + 2.0f * p1 * xn * yn + p2 * (r2 + 2.0f * xn * xn);
-        const float yd = yn * radial + p1 * (r2 + 2.0f * yn * yn) + 2.0f * p2 * xn * yn;
-        xn = xd;
-        yn = yd;
+        // projection through the camera, with OpenCV distortion
+        const float3 xc = xform(sp->R, sp->t, p);
+        float xn = xc.x / xc.z, yn = xc.y / xc.z;
+        if (sp->has_dist) {
+            const float k1 = sp->dist[0], k2 = sp->dist[1], p1 = sp->dist[2], p2 = sp->dist[3], k3 = sp->dist[4];
+            const float r2 = xn * xn + yn * yn;
+            const float radial = 1.0f + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
+            const float xd = xn * radial + 2.0f * p1 * xn * yn + p2 * (r2 + 2.0f * xn * xn);
+            const float yd = yn * radial + p1 * (r2 + 2.0f * yn * yn) + 2.0f * p2 * xn * yn;
+            xn = xd;
+            yn = yd;
+        }
+        const float u = sp->fx * xn + sp->skew * yn + sp->cx;
+        const float v = sp->fy * yn + sp->cy;
+        const float frac = (float)(i - o0) / (float)max(o1 - o0 - 1, 1);
+        const float wmm = vertex_width(sp, widths, has_widths, i, o0, o1);
+        if (i0 + k < n_vertices) geo[i] = (float4)(u, v, xc.z, wmm * sp->f_mean / xc.z);
+
+        // shading frame: V toward the eye, N the tube's mean normal (radial from the head
+        // centre, made perpendicular to T), T1 / T2 the shifted tangents of the two highlights
+        const float3 V = unit3((float3)(sp->eye[0] - p.x, sp->eye[1] - p.y, sp->eye[2] - p.z));
+        const float3 rad = (float3)(p.x - sp->head_centre[0], p.y - sp->head_centre[1], p.z - sp->head_centre[2]);
+        const float rt = dot3(rad, T);
+        const float3 N = unit3((float3)(rad.x - rt * T.x, rad.y - rt * T.y, rad.z - rt * T.z));
+        const float4 info = strand_info[s];
+        const float wobble = 0.04f * wave(3.0f * frac + strand_phase[s]);
+        const float sh1 = sp->s1 + info.w + wobble, sh2 = sp->s2 + info.w + wobble;
+        const float3 T1 = unit3((float3)(T.x + sh1 * N.x, T.y + sh1 * N.y, T.z + sh1 * N.z));
+        const float3 T2 = unit3((float3)(T.x + sh2 * N.x, T.y + sh2 * N.y, T.z + sh2 * N.z));
+        Px[k] = p.x; Py[k] = p.y; Pz[k] = p.z;
+        Tx[k] = T.x; Ty[k] = T.y; Tz[k] = T.z;
+        Vx[k] = V.x; Vy[k] = V.y; Vz[k] = V.z;
+        Nx[k] = N.x; Ny[k] = N.y; Nz[k] = N.z;
+        T1x[k] = T1.x; T1y[k] = T1.y; T1z[k] = T1.z;
+        T2x[k] = T2.x; T2y[k] = T2.y; T2z[k] = T2.z;
+        Ar[k] = info.x; Ag[k] = info.y; Ab[k] = info.z;
     }
-    const float u = sp->fx * xn + sp->skew * yn + sp->cx;
-    const float v = sp->fy * yn + sp->cy;
-    const float frac = (float)(i - o0) / (float)max(o1 - o0 - 1, 1);
-    const float wmm = vertex_width(sp, widths, has_widths, i, o0, o1);
-    geo[i] = (float4)(u, v, xc.z, wmm * sp->f_mean / xc.z);
+    const vfloat px = vload8(0, Px), py = vload8(0, Py), pz = vload8(0, Pz);
+    const vfloat tx = vload8(0, Tx), ty = vload8(0, Ty), tz = vload8(0, Tz);
+    const vfloat vx = vload8(0, Vx), vy = vload8(0, Vy), vz = vload8(0, Vz);
+    const vfloat nx = vload8(0, Nx), ny = vload8(0, Ny), nz = vload8(0, Nz);
+    const vfloat t1x = vload8(0, T1x), t1y = vload8(0, T1y), t1z = vload8(0, T1z);
+    const vfloat t2x = vload8(0, T2x), t2y = vload8(0, T2y), t2z = vload8(0, T2z);
+    const vfloat ar = vload8(0, Ar), ag = vload8(0, Ag), ab = vload8(0, Ab);
+    vfloat r = (vfloat)(0.0f), g = (vfloat)(0.0f), bl = (vfloat)(0.0f);
+    vfloat ambient_vis = (vfloat)(0.0f);   // ambient occlusion: mean hair transmittance toward the lights
+    int cells[LANES], ks[LANES];
+    float f0s[LANES], ca[LANES], cb[LANES], hds[LANES];
 
-    // shading frame: V toward the eye, N the tube's mean normal (radial from the head
-    // centre, made perpendicular to T), T1 / T2 the shifted tangents of the two highlights
-    const float3 V = unit3((float3)(sp->eye[0] - p.x, sp->eye[1] - p.y, sp->eye[2] - p.z));
-    const float3 rad = (float3)(p.x - sp->head_centre[0], p.y - sp->head_centre[1], p.z - sp->head_centre[2]);
-    const float rt = dot3(rad, T);
-    const float3 N = unit3((float3)(rad.x - rt * T.x, rad.y - rt * T.y, rad.z - rt * T.z));
-    const float4 info = strand_info[s];
-    const float3 albedo = (float3)(info.x, info.y, info.z);
-    const float wobble = 0.04f * wave(3.0f * frac + strand_phase[s]);
-    const float sh1 = sp->s1 + info.w + wobble, sh2 = sp->s2 + info.w + wobble;
-    const float3 T1 = unit3((float3)(T.x + sh1 * N.x, T.y + sh1 * N.y, T.z + sh1 * N.z));
-    const float3 T2 = unit3((float3)(T.x + sh2 * N.x, T.y + sh2 * N.y, T.z + sh2 * N.z));
-
-    float3 rgb = (float3)(0.0f);
-    float ambient_vis = 0.0f;   // ambient occlusion: the hair transmittance toward the lights, averaged
     // N_LIGHTS is a build option, so that the loop unrolls
     for (int l = 0; l < N_LIGHTS; ++l) {
-        const float3 L = (float3)(sp->light_dir[3 * l], sp->light_dir[3 * l + 1], sp->light_dir[3 * l + 2]);
-        const float3 q = xform(lights[l].R, lights[l].t, p);
-        const int cell = lights[l].offset + light_cell(&lights[l], q);
-        float vis = fast_exp(-sp->density * hair_optical(first, cum, cell, q.z));
+        __constant const light_cam_t *lc = &lights[l];
+        const float Lx = sp->light_dir[3 * l], Ly = sp->light_dir[3 * l + 1], Lz = sp->light_dir[3 * l + 2];
+        const vfloat qx = lc->R[0] * px + lc->R[1] * py + lc->R[2] * pz + lc->t[0];
+        const vfloat qy = lc->R[3] * px + lc->R[4] * py + lc->R[5] * pz + lc->t[1];
+        const vfloat qz = lc->R[6] * px + lc->R[7] * py + lc->R[8] * pz + lc->t[2];
+        const vfloat cu = lc->f * qx / qz + lc->c;
+        const vfloat cv = lc->f * qy / qz + lc->c;
+        const vint ix = convert_int8(clamp(cu + 0.5f, 0.0f, (float)(lc->size - 1)));
+        const vint iy = convert_int8(clamp(cv + 0.5f, 0.0f, (float)(lc->size - 1)));
+        vstore8(lc->offset + iy * lc->size + ix, 0, cells);
+        for (int k = 0; k < LANES; ++k) {
+            f0s[k] = first[cells[k]];
+            hds[k] = head_maps[cells[k]];
+        }
+        // hair_optical on all lanes
+        const vfloat f0 = vload8(0, f0s);
+        const vint hit = f0 < INFINITY;
+        const vfloat d = fmin(fmax(qz - select(qz, f0, hit), 0.0f) / DEEP_STEP, (float)DEEP_LAYERS);
+        const vint kk = min(convert_int8(d), DEEP_LAYERS - 1);
+        vstore8(kk, 0, ks);
+        for (int k = 0; k < LANES; ++k) {
+            __global const float *c = cum + cells[k] * (DEEP_LAYERS + 1);
+            ca[k] = c[ks[k]];
+            cb[k] = c[ks[k] + 1];
+        }
+        const vfloat a = vload8(0, ca), b = vload8(0, cb);
+        const vfloat inside = a + (d - convert_float8(kk)) * (b - a);
+        const vfloat optical = select((vfloat)(0.0f), inside, hit);
+        vfloat vis = fast_exp_v(-sp->density * optical);
         ambient_vis += vis;
         // no head in the cell: hd = inf and the clamp gives 1
-        const float hd = head_maps[cell];
-        vis = vis * clamp(1.0f - (q.z - hd - sp->head_bias) / 2.0f, 0.0f, 1.0f);
+        const vfloat hd = vload8(0, hds);
+        vis = vis * clamp(1.0f - (qz - hd - sp->head_bias) / 2.0f, 0.0f, 1.0f);
         vis = vis * sp->light_intensity[l];
-        const float TL = dot3(T, L);
-        const float diffuse = sqrt(fmax(1.0f - TL * TL, 0.0f));
-        const float3 H = unit3((float3)(L.x + V.x, L.y + V.y, L.z + V.z));
-        const float c1 = dot3(T1, H), c2 = dot3(T2, H);
+        const vfloat TL = tx * Lx + ty * Ly + tz * Lz;
+        const vfloat diffuse = sqrt(fmax(1.0f - TL * TL, 0.0f));
+        const vfloat hx0 = Lx + vx, hy0 = Ly + vy, hz0 = Lz + vz;
+        const vfloat hn = fmax(sqrt(hx0 * hx0 + hy0 * hy0 + hz0 * hz0), 1e-12f);
+        const vfloat hx = hx0 / hn, hy = hy0 / hn, hz = hz0 / hn;
+        const vfloat c1 = t1x * hx + t1y * hy + t1z * hz, c2 = t2x * hx + t2y * hy + t2z * hz;
         // sin^e = (1 - cos^2)^(e / 2)
-        const float spec1 = lobe(1.0f - c1 * c1, 0.5f * sp->e1);
-        const float spec2 = lobe(1.0f - c2 * c2, 0.5f * sp->e2);
-        const float facing = clamp(0.5f + 0.5f * dot3(N, L), 0.0f, 1.0f);
-        const float kd = diffuse * (0.5f + 0.5f * facing);
-        const float w1 = sp->ks1 * spec1 * facing;
-        const float w2 = sp->ks2 * spec2 * facing;
-        rgb.x += vis * (albedo.x * kd + w1 + w2 * albedo.x);
-        rgb.y += vis * (albedo.y * kd + w1 + w2 * albedo.y);
-        rgb.z += vis * (albedo.z * kd + w1 + w2 * albedo.z);
+        const vfloat spec1 = lobe_v(1.0f - c1 * c1, 0.5f * sp->e1);
+        const vfloat spec2 = lobe_v(1.0f - c2 * c2, 0.5f * sp->e2);
+        const vfloat facing = clamp(0.5f + 0.5f * (nx * Lx + ny * Ly + nz * Lz), 0.0f, 1.0f);
+        const vfloat kd = diffuse * (0.5f + 0.5f * facing);
+        const vfloat w1 = sp->ks1 * spec1 * facing;
+        const vfloat w2 = sp->ks2 * spec2 * facing;
+        r += vis * (ar * kd + w1 + w2 * ar);
+        g += vis * (ag * kd + w1 + w2 * ag);
+        bl += vis * (ab * kd + w1 + w2 * ab);
     }
-    const float amb = sp->ambient * ambient_vis / (float)N_LIGHTS;
-    rgb.x += amb * albedo.x;
-    rgb.y += amb * albedo.y;
-    rgb.z += amb * albedo.z;
-    color[i] = (float4)(rgb, 0.0f);
+    const vfloat amb = sp->ambient * ambient_vis / (float)N_LIGHTS;
+    r += amb * ar;
+    g += amb * ag;
+    bl += amb * ab;
+    float R_[LANES], G_[LANES], B_[LANES];
+    vstore8(r, 0, R_);
+    vstore8(g, 0, G_);
+    vstore8(bl, 0, B_);
+    for (int k = 0; k < LANES && i0 + k < n_vertices; ++k)
+        color[i0 + k] = (float4)(R_[k], G_[k], B_[k], 0.0f);
 }
 
 // The integral of the unit tent filter max(0, 1 - |x|) up to x: the coverage of a pixel at
