@@ -78,7 +78,7 @@ def truth_follicles(strands: Strands, head: HeadModel) -> Follicles:
                      distance=np.full(len(roots), np.nan, np.float32))
 
 
-def _visible(head: HeadModel, camera: Camera, points: np.ndarray, raster, tolerance: float = 2.0) -> np.ndarray:
+def _visible(camera: Camera, points: np.ndarray, raster, tolerance: float = 2.0) -> np.ndarray:
     """Whether each 3D point is the visible surface in ``raster`` (within ``tolerance`` mm)."""
     uv = camera.project(points)
     z = camera.to_camera(points)[:, 2]
@@ -135,7 +135,7 @@ def build_capture(head: HeadModel, strands: Strands, parting: np.ndarray, *, wid
         names = list(head.landmarks)
         p3 = np.array([head.landmarks[n] for n in names], np.float64).reshape(-1, 3)
         uv = cam.project(p3)
-        seen = _visible(head, cam, p3, raster)
+        seen = _visible(cam, p3, raster)
         iu = np.clip(np.round(uv).astype(np.int64), 0, [width - 1, height - 1])
         seen &= ~mask[iu[:, 1], iu[:, 0]]  # hidden under hair: nobody can click it
         uv = uv + landmark_noise_px * rng.normal(size=uv.shape)
