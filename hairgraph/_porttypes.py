@@ -174,8 +174,9 @@ class Hasher:
         if array.dtype.hasobject:
             raise HairgraphError("object arrays cannot be hashed or cached")
         self.update_str(b"A", f"{array.dtype.str}{shape}")
-        # memoryview avoids a copy of large arrays
-        self.update_bytes(b"D", memoryview(array).cast("B"))
+        # a flat byte view avoids a copy of large arrays (and, unlike memoryview.cast, works
+        # for empty arrays of any shape)
+        self.update_bytes(b"D", memoryview(array.reshape(-1).view(np.uint8)))
 
     def update_value(self, value: Any) -> None:
         """Hash any port-type value, nested values included."""

@@ -92,6 +92,13 @@ def test_odd_arrays_round_trip():
     assert content_hash(np.array(3.5)) != content_hash(np.array([3.5]))
 
 
+def test_empty_arrays_of_any_shape_hash_by_shape():
+    # a view with no strokes gives (0, 2) point arrays: hashing them must not fail
+    hashes = {content_hash(np.zeros(shape, np.float32)) for shape in [(0,), (0, 2), (0, 3), (2, 0, 3)]}
+    assert len(hashes) == 4
+    assert content_hash(np.zeros((0, 2), np.float32)) != content_hash(np.zeros((0, 2), np.float64))
+
+
 def test_objects_written_as_npz_by_earlier_versions_still_load():
     import io
     import json
