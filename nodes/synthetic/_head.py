@@ -275,12 +275,15 @@ def _decimate(verts: np.ndarray, faces: np.ndarray, target: int) -> tuple[np.nda
         return verts, faces
     import pymeshlab
 
-    ms = pymeshlab.MeshSet()
-    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=verts, face_matrix=faces.astype(np.int32)))
-    ms.meshing_merge_close_vertices()
-    ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(target), preservetopology=True,
-                                                 preserveboundary=True, preservenormal=True,
-                                                 optimalplacement=True, planarquadric=True)
-    ms.meshing_remove_unreferenced_vertices()
-    m = ms.current_mesh()
-    return np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64)
+    from .._meshlab import meshlab_lock
+
+    with meshlab_lock:
+        ms = pymeshlab.MeshSet()
+        ms.add_mesh(pymeshlab.Mesh(vertex_matrix=verts, face_matrix=faces.astype(np.int32)))
+        ms.meshing_merge_close_vertices()
+        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(target), preservetopology=True,
+                                                     preserveboundary=True, preservenormal=True,
+                                                     optimalplacement=True, planarquadric=True)
+        ms.meshing_remove_unreferenced_vertices()
+        m = ms.current_mesh()
+        return np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64)
