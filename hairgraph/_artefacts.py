@@ -70,6 +70,13 @@ class Files:
             files.update(zip(o.names, o.blobs))
         return Files.from_mapping(files)
 
+    def under(self, folder: str) -> "Files":
+        """The same files, named below ``folder`` (a relative path; "" leaves them as they are)."""
+        if not folder:
+            return self
+        folder = check_relative_path(folder)
+        return Files(tuple(f"{folder}/{n}" for n in self.names), self.blobs)
+
     def __len__(self) -> int:
         return len(self.names)
 
