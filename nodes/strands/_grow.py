@@ -189,6 +189,7 @@ class _OpenCLGrower:
         prog = _opencl.build_program(src, ("-cl-fp32-correctly-rounded-divide-sqrt",))
         self.grow_kernel = cl.Kernel(prog, "grow_layer")
         self.mark_kernel = cl.Kernel(prog, "mark_used")
+        self.pack_kernel = cl.Kernel(prog, "pack_points")
         mf = cl.mem_flags
         self.vol = vol
         self.state = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=vol.state)
@@ -207,24 +208,37 @@ class _OpenCLGrower:
         self.max_steps = max_steps
 
     def grow(self, roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Grow one layer and mark its voxels used. Returns the points of all its strands
+        packed in root order (P, 3) and the points per strand (N,)."""
         cl = self.cl
         ctx, n = self.queue.context, len(roots)
         mf = cl.mem_flags
+        # launch in Morton order of the roots: consecutive work-items (run one after the
+        # other on a CPU device) then walk through the same voxels, which stay in cache
+        launch = np.argsort(_morton(roots, self.vol), kind="stable")
         self.params["n_strands"] = n
         pbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=self.params)
-        rbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(roots, np.float32))
-        points = np.empty((n, self.max_steps + 1, 3), np.float32)
-        counts = np.empty(n, np.int32)
-        obuf = cl.Buffer(ctx, mf.READ_WRITE, points.nbytes)
-        cbuf = cl.Buffer(ctx, mf.READ_WRITE, counts.nbytes)
+        rbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(roots[launch], np.float32))
+        obuf = cl.Buffer(ctx, mf.READ_WRITE, n * (self.max_steps + 1) * 12)
+        cbuf = cl.Buffer(ctx, mf.READ_WRITE, n * 4)
         local = 16
         size = (n + local - 1) // local * local
         self.grow_kernel(self.queue, (size,), (local,), self.state, self.voxels, pbuf, self.alphas, rbuf, obuf, cbuf)
         self.mark_kernel(self.queue, (size,), (local,), self.state, pbuf, obuf, cbuf)
-        cl.enqueue_copy(self.queue, points, obuf)
-        cl.enqueue_copy(self.queue, counts, cbuf)
+        launched = np.empty(n, np.int32)
+        cl.enqueue_copy(self.queue, launched, cbuf)
+        counts = np.empty(n, np.int32)
+        counts[launch] = launched
+        offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
+        dest = np.ascontiguousarray(offsets[:-1][launch])
+        packed = np.empty((int(offsets[-1]), 3), np.float32)
+        if len(packed):
+            dbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=dest)
+            outbuf = cl.Buffer(ctx, mf.WRITE_ONLY, packed.nbytes)
+            self.pack_kernel(self.queue, (size,), (local,), pbuf, obuf, cbuf, dbuf, outbuf)
+            cl.enqueue_copy(self.queue, packed, outbuf)
         self.queue.finish()
-        return points, counts
+        return packed, counts
 
     def read_state(self) -> np.ndarray:
         out = np.empty_like(self.vol.state)
@@ -256,30 +270,31 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     roots = np.ascontiguousarray(roots, np.float32)
     grower = _OpenCLGrower(vol, table, step32, max_steps, follow) if backend == "opencl" else None
     counts = np.zeros(len(roots), np.int64)
-    chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (strand indices, their points concatenated)
+    chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (strand indices, their points packed)
     levels = np.unique(layer_of)
     for done, level in enumerate(levels):
         members = np.flatnonzero(layer_of == level)  # root order within the layer
         if grower is not None:
-            # launch in Morton order of the roots: consecutive work-items (run one after the
-            # other on a CPU device) then walk through the same voxels, which stay in cache
-            members = members[np.argsort(_morton(roots[members], vol), kind="stable")]
-            points, c = grower.grow(roots[members])
+            packed, c = grower.grow(roots[members])
         else:
             points, c = _grow_layer_numpy(vol, roots[members], table, step32, max_steps, follow)
             _mark_used_numpy(vol, points, c)
+            packed = points[np.arange(points.shape[1])[None, :] < c[:, None]]
+            del points
         counts[members] = c
-        chunks.append((members, points[np.arange(points.shape[1])[None, :] < c[:, None]]))
-        del points
+        chunks.append((members, packed))
         if progress is not None:
             progress(done + 1, len(levels), f"layer {int(level)} ({len(members)} strands)")
-    # gather every strand's points into root order
-    offsets = np.concatenate([[0], np.cumsum(counts)])
-    out = np.empty((int(offsets[-1]), 3), np.float32)
-    for members, pts in chunks:
-        c = counts[members]
-        dest = np.repeat(offsets[members], c) + (np.arange(len(pts)) - np.repeat(np.cumsum(c) - c, c))
-        out[dest] = pts
+    if all(len(m) and m[-1] - m[0] + 1 == len(m) for m, _ in chunks) and \
+            all(a[0][-1] < b[0][0] for a, b in zip(chunks, chunks[1:])):
+        out = np.concatenate([p for _, p in chunks]) if chunks else np.zeros((0, 3), np.float32)  # layers in root order
+    else:  # gather every strand's points into root order
+        offsets = np.concatenate([[0], np.cumsum(counts)])
+        out = np.empty((int(offsets[-1]), 3), np.float32)
+        for members, pts in chunks:
+            c = counts[members]
+            dest = np.repeat(offsets[members], c) + (np.arange(len(pts)) - np.repeat(np.cumsum(c) - c, c))
+            out[dest] = pts
     state = grower.read_state() if grower is not None else vol.state
     return out, counts.astype(np.int32), state
 

@@ -105,3 +105,15 @@ __kernel void mark_used(__global uchar *state, __constant GrowParams *g,
         if (v >= 0) state[v] &= (uchar)~IN_REGION;
     }
 }
+
+// Copy each strand's points (row `s` of the per-layer buffer) to `dest[s]` in a packed
+// output, so only the points grown come back to the host, already in follicle order.
+__kernel void pack_points(__constant GrowParams *g, __global const float *points,
+                          __global const int *counts, __global const long *dest, __global float *out) {
+    int s = get_global_id(0);
+    if (s >= g->n_strands) return;
+    __global const float *src = points + (long)s * ((g->max_steps + 1) * 3);
+    __global float *dst = out + 3 * dest[s];
+    int n = 3 * counts[s];
+    for (int i = 0; i < n; ++i) dst[i] = src[i];
+}

@@ -168,3 +168,19 @@ def test_numpy_equals_opencl_pass(meridian_field, follicles_cap):
     b = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, on_exit="pass", backend="opencl")
     np.testing.assert_array_equal(a.counts, b.counts)
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
+
+
+def test_interleaved_layers_keep_follicle_order(meridian_field, follicles_cap, grown):
+    """Layers need not be contiguous in follicle order: strands still come out in it."""
+    import dataclasses
+
+    mixed = dataclasses.replace(follicles_cap, layers=(follicles_cap.ids % 3 + 1).astype(np.int32))
+    backends = ["numpy"] + (["opencl"] if _opencl.available() else [])
+    results = [grow(meridian_field, mixed, layers="follicles", length=40.0, backend=b) for b in backends]
+    for s in results:
+        assert np.all(np.diff(s.follicle_ids) > 0)
+        np.testing.assert_allclose(s.points[s.offsets[:-1]], mixed.positions[s.follicle_ids], atol=1e-5)
+        np.testing.assert_array_equal(s.layers, mixed.layers[s.follicle_ids])
+    if len(results) == 2:
+        np.testing.assert_array_equal(results[0].counts, results[1].counts)
+        np.testing.assert_allclose(results[0].points, results[1].points, atol=1e-4)
