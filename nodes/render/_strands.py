@@ -20,8 +20,11 @@ float32 arithmetic in the same order; :mod:`._strands_cl` launches the kernels):
 4. **Compositing** (``composite_tiles``, one work-group per tile): each segment deposits,
    on the pixels along its major axis, its band across that axis filtered by a one-pixel
    tent (so a strand of projected width w < 1 px leaves exactly w of "ink" per pixel of
-   length, centred where it projects: fainter, never gone), depth-tested against the head, composited front to back
-   per pixel (C += T a c, T *= 1 - a) until the pixel is opaque.
+   length, centred where it projects: fainter, never gone), depth-tested against the head,
+   composited front to back per pixel (C += T a c, T *= 1 - a) until the pixel is opaque.
+
+Lens distortion: strand vertices are projected with it (segments are straight between the
+distorted vertices); the head is rasterised likewise (:func:`rasterize_mesh`).
 
 Occlusion between strands is resolved per segment: segments composite in front-to-back
 order of their mid-point depth (exact unless two segments cross in depth inside one pixel,
@@ -447,12 +450,33 @@ def _tent_cdf(x):
     return np.where(a < 0, f32(0.5) * (a + f32(1)) * (a + f32(1)), f32(1) - f32(0.5) * (f32(1) - a) * (f32(1) - a))
 
 
+_CHUNK_KEYS = 1 << 18  # segment-tile pairs per NumPy compositing batch (bounds its memory)
+
+
 def _composite_numpy(sc: _Scene, geo, color, tile_start, keys, tiles_x, head_depth) -> np.ndarray:
-    """Twin of ``composite_tiles``: (H * W, 4) float32 (r, g, b, T)."""
-    W, H = sc.width, sc.height
-    out = np.zeros((W * H, 4), f32)
+    """Twin of ``composite_tiles``: (H * W, 4) float32 (r, g, b, T). Tiles own disjoint
+    pixels, so they are composited in batches of whole tiles."""
+    out = np.zeros((sc.width * sc.height, 4), f32)
     out[:, 3] = 1.0
-    tiles = np.repeat(np.arange(len(tile_start) - 1), np.diff(tile_start))
+    ntiles = len(tile_start) - 1
+    t0 = 0
+    while t0 < ntiles:
+        # as many whole tiles as fit in a batch (at least one)
+        t1 = int(np.searchsorted(tile_start, tile_start[t0] + _CHUNK_KEYS, side="right")) - 1
+        t1 = min(max(t1, t0 + 1), ntiles)
+        _composite_tiles_numpy(sc, geo, color, tile_start, keys, tiles_x, head_depth, out, t0, t1)
+        t0 = t1
+    return out
+
+
+def _composite_tiles_numpy(sc, geo, color, tile_start, keys, tiles_x, head_depth, out, t0, t1) -> None:
+    """Composite tiles [t0, t1) into ``out``."""
+    W, H = sc.width, sc.height
+    k0, k1 = int(tile_start[t0]), int(tile_start[t1])
+    if k0 == k1:
+        return
+    tiles = t0 + np.repeat(np.arange(t1 - t0), np.diff(tile_start[t0:t1 + 1]))
+    keys = keys[k0:k1]
     order = np.arange(len(keys))
     vi = (keys & np.uint64(0xFFFFFFFF)).astype(np.int64)
     ga, gb = geo[vi], geo[vi + 1]
@@ -507,7 +531,7 @@ def _composite_numpy(sc: _Scene, geo, color, tile_start, keys, tiles_x, head_dep
     shade = f32(1) - wide[j] * np.fmin(s * s, f32(1))
     rank = order[it[j]]
     if not len(pix):
-        return out
+        return
     # per pixel, fragments in the tile list's order; then composite layer by layer (the
     # k-th fragment of every pixel at once), which is the kernel's sequential loop per pixel
     srt = np.lexsort((rank, pix))
@@ -527,7 +551,6 @@ def _composite_numpy(sc: _Scene, geo, color, tile_start, keys, tiles_x, head_dep
         wt = T * alpha[sel] * shade[sel]
         out[p, :3] += wt[:, None] * col[j[sel]]
         out[p, 3] = T * (f32(1) - alpha[sel])
-    return out
 
 
 # --------------------------------------------------------------------------- the head

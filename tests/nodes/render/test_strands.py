@@ -68,9 +68,10 @@ def camera(width=160, height=120, eye=(0.0, 0.0, 300.0), dist=None, focal=250.0)
 
 
 @needs_opencl
-def test_opencl_matches_numpy_reference():
+def test_opencl_matches_numpy_reference(monkeypatch):
     groom, head = small_groom(), sphere()
     cam = camera(dist=(-0.05, 0.01, 0.0, 0.0))
+    monkeypatch.setattr(S, "_CHUNK_KEYS", 300)  # the NumPy twin composites in many batches
     a = render_strands(groom, cam, head=head, backend="numpy")
     b = render_strands(groom, cam, head=head, backend="opencl")
     assert a.shape == (120, 160, 4) and a.dtype == np.float32
@@ -104,6 +105,14 @@ S_DEFAULTS = dict(hair_color=(0.2, 0.11, 0.055), color_variation=0.25, lights=S.
                   light_space="camera", ambient=0.06, width_mm=0.08, tip_width=0.5, opacity=0.9,
                   specular=(0.22, 0.3), exponents=(180.0, 40.0), shifts=(-0.1, 0.12), shadow_density=0.3,
                   shadow_cell=1.0, skin_color=(0.55, 0.36, 0.28), background=(0.18, 0.18, 0.18), seed=0)
+
+
+def test_numpy_batches_do_not_change_the_image(monkeypatch):
+    groom, head = small_groom(), sphere()
+    cam = camera()
+    whole = render_strands(groom, cam, head=head, backend="numpy")
+    monkeypatch.setattr(S, "_CHUNK_KEYS", 100)
+    assert np.array_equal(render_strands(groom, cam, head=head, backend="numpy"), whole)
 
 
 @needs_opencl
