@@ -1,0 +1,71 @@
+"""The graph files that ship: they validate, the demo runs the seed pipeline unchanged, and
+the demo runs end to end (at reduced size) to a USD groom, previews and a report."""
+
+import json
+import pathlib
+
+import pytest
+
+import hairgraph
+
+GRAPHS = pathlib.Path(__file__).resolve().parents[2] / "graphs"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def node_library():
+    hairgraph.load_plugins()
+
+
+@pytest.mark.parametrize("path", sorted(GRAPHS.glob("*.json")), ids=lambda p: p.name)
+def test_shipped_graph_validates(path):
+    graph = hairgraph.load_graph(path)
+    graph.validate()
+    doc = json.loads(path.read_text())
+    assert doc["format"] == "hairgraph/1" and doc["$schema"] == "../schemas/graph.schema.json"
+
+
+def test_demo_runs_the_seed_pipeline_unchanged():
+    seed = json.loads((GRAPHS / "seed.json").read_text())["nodes"]
+    demo = json.loads((GRAPHS / "demo.json").read_text())["nodes"]
+    assert seed["load"]["type"] == "capture.load" and demo["load"]["type"] == "capture.unpack"
+    for nid, node in seed.items():
+        if nid == "load":
+            continue
+        assert nid in demo, f"demo lacks the seed node {nid!r}"
+        mine = demo[nid]
+        assert mine["type"] == node["type"], nid
+        assert mine.get("inputs", {}) == node.get("inputs", {}), nid
+        seed_params = {k: ("$inputs.follicles" if v == "$inputs.strands" else v) for k, v in node.get("params", {}).items()}
+        assert mine.get("params", {}) == seed_params, nid
+
+
+@pytest.mark.slow
+def test_demo_end_to_end_at_reduced_size(tmp_path):
+    from pxr import Usd, UsdGeom
+
+    out = tmp_path / "out"
+    result = hairgraph.execute(
+        GRAPHS / "demo.json",
+        inputs={"strands": 1500, "follicles": 1500, "width": 648, "height": 486},
+        out_dir=out, cache=tmp_path / "cache", jobs=2)
+    result.raise_for_error()
+    stage = Usd.Stage.Open(str(out / "groom.usda"))
+    curves = UsdGeom.BasisCurves(stage.GetPrimAtPath("/Groom/Strands"))
+    counts = curves.GetCurveVertexCountsAttr().Get()
+    assert len(counts) > 1000
+    assert UsdGeom.GetStageUpAxis(stage) == "Y"
+    assert (out / "contact_sheet.png").stat().st_size > 10_000
+    assert (out / "report" / "index.html").is_file()
+    assert (out / "capture" / "capture.json").is_file()
+    metrics = result.outputs["metrics"]
+    loose = next(t for t in metrics["thresholds"] if t["distance_mm"] == 4 and t["angle_deg"] == 90)
+    # a reconstruction, not noise: most predicted points lie near true hair
+    assert loose["unsigned"]["precision"] > 0.5
+    # a second run is served from the cache and writes the same files
+    again = hairgraph.execute(
+        GRAPHS / "demo.json",
+        inputs={"strands": 1500, "follicles": 1500, "width": 648, "height": 486},
+        out_dir=tmp_path / "out2", cache=tmp_path / "cache", jobs=2)
+    again.raise_for_error()
+    assert all(n["cache_hit"] for n in again.report["nodes"].values() if "cache_hit" in n)
+    assert (tmp_path / "out2" / "groom.usda").read_bytes() == (out / "groom.usda").read_bytes()
