@@ -1,13 +1,16 @@
 """Benchmark of ``render_strands``: a procedural groom on a sphere head, full resolution.
 
-Run: ``python benchmarks/bench_render.py [--strands 100000] [--points 100] [--repeat 3]``.
-Prints the median wall time of the full render on OpenCL (2592 x 1944, the target case)
-and, on a smaller case, NumPy vs OpenCL medians and their ratio measured in the same run.
+Run: ``python benchmarks/bench_render.py [--strands 100000] [--points 101] [--repeat 3]``.
+Prints the median wall time of the full render on OpenCL (2592 x 1944, the target case),
+the median time of each OpenCL stage, and, on a smaller case, NumPy vs OpenCL medians and
+their ratio measured in the same run. The machine's load average is printed alongside:
+timings on a shared machine scale with it.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -89,6 +92,34 @@ def median_time(fn, repeat):
     return statistics.median(times)
 
 
+def stage_times(groom, cam, head, repeat):
+    """Median time of each stage of an OpenCL render (the steps of render_strands)."""
+    from hairgraph.nodes.render import _strands as S
+    from hairgraph.nodes.render._raster import rasterize_mesh
+    from hairgraph.nodes.render._strands_cl import render_opencl
+
+    params = dict(hair_color=(0.2, 0.11, 0.055), color_variation=0.25, lights=S.DEFAULT_LIGHTS,
+                  light_space="camera", ambient=0.06, width_mm=0.08, tip_width=0.5, opacity=0.9,
+                  specular=(0.3, 0.3), exponents=(80.0, 20.0), shifts=(-0.1, 0.12), shadow_density=1.0,
+                  shadow_cell=1.0, skin_color=(0.55, 0.36, 0.28), background=(0.18, 0.18, 0.18), seed=0)
+    runs = []
+    for _ in range(repeat):
+        t = {}
+        t0 = time.perf_counter()
+        sc = S._scene(groom, cam, head, params)
+        t["scene (host)"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        raster = rasterize_mesh(head, cam)
+        t["head raster (host)"] = time.perf_counter() - t0
+        rgbt, first, cum = render_opencl(sc, raster.depth, t)
+        t0 = time.perf_counter()
+        S._shade_head(sc, raster, head, first, cum, params, rgbt[:, 3].reshape(raster.depth.shape) > S.T_MIN)
+        t["head shading (host)"] = time.perf_counter() - t0
+        runs.append(t)
+    for name in runs[0]:
+        print(f"    {name:20s} {statistics.median(r[name] for r in runs):6.2f} s")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--strands", type=int, default=100_000)
@@ -105,10 +136,12 @@ def main():
     segments = int(np.sum(groom.counts - 1))
     print(f"full case: {len(groom)} strands, {segments} segments, {cam.width} x {cam.height}, "
           f"head {len(head.faces)} triangles")
+    print(f"  load average before: {os.getloadavg()[0]:.1f}")
     if available():
-        render_strands(groom, cam, head=head, backend="opencl")  # build the kernel once
+        render_strands(groom, cam, head=head, backend="opencl")  # build the kernels once
         t = median_time(lambda: render_strands(groom, cam, head=head, backend="opencl"), args.repeat)
         print(f"  opencl: median {t:.2f} s over {args.repeat}")
+        stage_times(groom, cam, head, args.repeat)
     else:
         print("  no OpenCL device: full case skipped")
 

@@ -624,10 +624,17 @@ def _shade_head(sc: _Scene, raster, head: Mesh, first: np.ndarray, cum: np.ndarr
     b0 = 1 - b1 - b2
     N = _unit(b0[:, None] * head.normals[tri[:, 0]] + b1[:, None] * head.normals[tri[:, 1]]
               + b2[:, None] * head.normals[tri[:, 2]])
-    vis, ambient = _map_visibility(sc, first, cum, X, N)
-    light = f32(p["ambient"]) * ambient
-    for L, intensity, v in zip(sc.shade["light_dir"], sc.shade["light_intensity"], vis):
-        light += f32(intensity) * v * np.maximum(np.einsum("ij,j->i", N, L), 0.0).astype(f32)
+    # shadows are found at the mesh vertices and interpolated (the head's triangles are a
+    # few mm, about the softness of shadows on skin); Lambert's N.L per pixel
+    vis_v, ambient_v = _map_visibility(sc, first, cum, np.asarray(head.vertices, np.float64),
+                                       np.asarray(head.normals, np.float64))
+
+    def interpolate(values):
+        return (b0 * values[tri[:, 0]] + b1 * values[tri[:, 1]] + b2 * values[tri[:, 2]]).astype(f32)
+
+    light = f32(p["ambient"]) * interpolate(ambient_v)
+    for L, intensity, v in zip(sc.shade["light_dir"], sc.shade["light_intensity"], vis_v):
+        light += f32(intensity) * interpolate(v) * np.maximum(np.einsum("ij,j->i", N, L), 0.0).astype(f32)
     under[mask] = light[:, None] * np.asarray(p["skin_color"], f32)
     return under
 
