@@ -7,6 +7,9 @@ The captures are made once by ``graphs/demo.json`` at reduced size (different se
 kept, with their cache, in ``$TMPDIR/hairgraph-bench-batch``. Each executor first runs the
 batch once untimed (imports, OpenCL kernel builds in every process), then ``--repeats``
 timed runs; the medians and their ratio are printed, with the cluster's start-up time.
+Both use ``run_batch``'s default concurrency: on the local executor one capture at a time
+(its threads serve that capture's nodes; pymeshlab and USD are not thread-safe), on the
+cluster one capture per worker process.
 """
 
 from __future__ import annotations
@@ -106,10 +109,12 @@ def main() -> None:
     lm, dm = statistics.median(local), statistics.median(dask)
     print(f"batch of {args.captures} captures ({len(RECONSTRUCTION['nodes'])} nodes each, no cache), "
           f"{args.workers} worker(s), median of {args.repeats} after a warm-up run")
-    print(f"  local executor ({args.workers} threads):       {lm:7.2f} s  ({lm / args.captures:.2f} s per capture)")
-    print(f"  Dask LocalCluster ({args.workers} processes):  {dm:7.2f} s  ({dm / args.captures:.2f} s per capture)")
-    print(f"  ratio Dask / local:                {dm / lm:7.2f}")
-    print(f"  LocalCluster start-up:             {startup:7.2f} s (not in the medians)")
+    print(f"  local executor ({args.workers} threads, 1 capture at a time): {lm:7.2f} s "
+          f"({lm / args.captures:.2f} s per capture)")
+    print(f"  Dask LocalCluster ({args.workers} processes, {args.workers} at a time): {dm:7.2f} s "
+          f"({dm / args.captures:.2f} s per capture)")
+    print(f"  ratio Dask / local: {dm / lm:.2f}   (local / Dask speed-up: {lm / dm:.2f}x)")
+    print(f"  LocalCluster start-up: {startup:.2f} s (not in the medians)")
 
 
 if __name__ == "__main__":

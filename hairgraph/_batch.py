@@ -225,7 +225,10 @@ def run_batch(graph: Graph | str | os.PathLike | Mapping[str, Any], captures: It
     executor : Executor, optional
         Shared by all runs (default: a :class:`LocalExecutor` of ``jobs`` threads).
     parallel : int, optional
-        Captures run at once (default: the executor's ``jobs``).
+        Captures run at once. Default: one on the local executor (its threads then serve
+        one capture's nodes: native libraries such as pymeshlab and USD are not safe to
+        call from two threads at once, and a batch runs the same nodes side by side);
+        on Dask, the cluster's worker threads (each node runs in a worker process).
     observer : BatchObserver, optional
         Receives per-capture events.
 
@@ -297,7 +300,9 @@ def run_batch(graph: Graph | str | os.PathLike | Mapping[str, Any], captures: It
             res.seconds = time.perf_counter() - t
             observer.capture_finished(res)
 
-    workers = max(1, min(len(results), parallel or executor.jobs))
+    if parallel is None:
+        parallel = executor.jobs if hasattr(executor, "run_graph") else 1
+    workers = max(1, min(len(results), parallel))
     pool = concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="hairgraph-batch")
     futures = [pool.submit(one, res) for res in results]
     interrupted = False
@@ -486,7 +491,8 @@ def register_command(subparsers: Any) -> None:
                    help="nodes run at once (local threads, or local Dask worker processes)")
     add_executor_options(p)
     p.add_argument("--parallel", "-p", type=_jobs_arg, default=None, metavar="N",
-                   help="captures run at once (default: --jobs)")
+                   help="captures run at once (default: 1 on the local executor, whose --jobs threads serve "
+                        "one capture's nodes; on Dask, the cluster's worker threads)")
     p.add_argument("--report", metavar="FILE.json", help="write the batch report (every capture's run report)")
     p.add_argument("--plain", action="store_true", help="plain log lines even on a terminal")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress lines")

@@ -120,7 +120,8 @@ def test_one_bad_capture_fails_alone_on_a_dask_cluster(captures, batch_graph, tm
 
 def test_cli_batch_exit_code_summary_and_report(captures, batch_graph, tmp_path):
     p = run_cli("batch", str(batch_graph), "--captures", str(captures / "cap*"), "--out", str(tmp_path / "out"),
-                "--cache", str(tmp_path / "cache"), "--input", "format=tif", "--report", str(tmp_path / "r.json"))
+                "--cache", str(tmp_path / "cache"), "--input", "format=tif", "--report", str(tmp_path / "r.json"),
+                "--parallel", "2")
     assert p.returncode == 1, p.stderr
     rows = {line.split()[0]: line.split()[1] for line in p.stdout.splitlines()[1:5]}
     assert rows == {"cap0": "ok", "cap1": "ok", "cap2": "failed", "cap3": "ok"}
