@@ -61,12 +61,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--numpy-repeat", type=int, default=3)
+    ap.add_argument("--backends", default="numpy,opencl", help="comma-separated: numpy, opencl")
     args = ap.parse_args()
     field = spherical_field()
     roots = roots_on_head(args.strands)
     print(f"grid {field.grid.shape}, {args.strands} strands x {args.steps} steps")
     results = {}
-    backends = ["numpy"] + (["opencl"] if _opencl.available() else [])
+    backends = [b for b in args.backends.split(",") if b == "numpy" or (b == "opencl" and _opencl.available())]
     ref = None
     for backend in backends:
         run(field, roots[:1000], args.steps, backend)  # warm-up (kernel build, caches)
@@ -79,14 +80,15 @@ def main() -> None:
         results[backend] = steps / med
         print(f"{backend:>7}: median {med:.3f} s wall ({cpu:.3f} CPU s) over {len(times)} runs, {steps} strand-steps: "
               f"{steps / med / 1e6:.2f} M steps/s wall, {steps / cpu / 1e6:.2f} M steps per CPU second")
+        if backend == "opencl":
+            print(f"         target >= 20 M steps/s (wall): {'met' if results['opencl'] >= 20e6 else 'not met'}")
         if ref is None:
             ref = lines
         else:
             same = all(np.array_equal(a, b) for a, b in zip(ref, lines))  # points, counts
             print(f"         identical to numpy: {same}")
-    if "opencl" in results:
-        print(f"  ratio opencl / numpy: {results['opencl'] / results['numpy']:.1f}x "
-              f"(target >= 20 M steps/s with OpenCL: {'met' if results['opencl'] >= 20e6 else 'not met'})")
+    if "opencl" in results and "numpy" in results:
+        print(f"  ratio opencl / numpy: {results['opencl'] / results['numpy']:.1f}x")
 
 
 if __name__ == "__main__":

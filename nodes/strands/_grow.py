@@ -248,7 +248,7 @@ class _OpenCLGrower:
 
 
 def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, step: float = 1.0,
-                length: float = 300.0, alpha_min: float = -8.0, alpha_max: float = 1.0, alpha_steps: int = 13,
+                length: float = 300.0, alpha_min: float = -8.0, alpha_max: float = 0.5, alpha_steps: int = 9,
                 on_exit: str = "stop", backend: str = "numpy", progress=None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grow one strand per root, layer by layer.
@@ -287,7 +287,8 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
             progress(done + 1, len(levels), f"layer {int(level)} ({len(members)} strands)")
     if all(len(m) and m[-1] - m[0] + 1 == len(m) for m, _ in chunks) and \
             all(a[0][-1] < b[0][0] for a, b in zip(chunks, chunks[1:])):
-        out = np.concatenate([p for _, p in chunks]) if chunks else np.zeros((0, 3), np.float32)  # layers in root order
+        parts = [p for _, p in chunks]  # the layers follow each other in root order
+        out = parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros((0, 3), np.float32)
     else:  # gather every strand's points into root order
         offsets = np.concatenate([[0], np.cumsum(counts)])
         out = np.empty((int(offsets[-1]), 3), np.float32)
@@ -299,14 +300,14 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     return out, counts.astype(np.int32), state
 
 
-@node("strands.grow", version=3)
+@node("strands.grow", version=4)
 def grow(field: FlowField, follicles: Follicles, *,
          step: Annotated[float, Range(0.05, None)] = 1.0,
          length: Annotated[float, Range(0.0, None, exclusive_min=True)] = 300.0,
          layers: int | Literal["auto", "follicles"] = "auto",
          alpha_min: float = -8.0,
-         alpha_max: float = 1.0,
-         alpha_steps: Annotated[int, Range(1, 257)] = 13,
+         alpha_max: float = 0.5,
+         alpha_steps: Annotated[int, Range(1, 257)] = 9,
          on_exit: Literal["stop", "follow", "pass"] = "stop",
          backend: Literal["auto", "numpy", "opencl"] = "auto",
          ctx: Context) -> Strands:
@@ -331,7 +332,7 @@ def grow(field: FlowField, follicles: Follicles, *,
         (83 degrees inward), lets a strand riding the outer edge of a voxel step back in
         where the voxel boundary steps down, instead of stopping there.
     alpha_max : float
-        Largest alpha of eq 9, tried first (1: 45 degrees outward).
+        Largest alpha of eq 9, tried first (0.5: 27 degrees outward).
     alpha_steps : int
         Number of alphas tried, evenly spaced in the angle atan(alpha) from alpha_max down
         to alpha_min.
