@@ -22,10 +22,11 @@ def match_opencl(query, ref, thresholds, *, want_strand: bool) -> dict:
     qpos = np.ascontiguousarray(query.positions, np.float32)
     qdir = np.ascontiguousarray(query.directions, np.float32)
     rpos = np.asarray(ref.positions, np.float32)
-    # cells of half the largest distance: each point scans at most 5^3 cells, most skipped
+    # cells of the largest distance: each point scans at most 3^3 cells (empty ones cost a
+    # lookup each, so larger cells win where the reference is sparse, and cost little where dense)
     lo = np.minimum(qpos.min(axis=0), rpos.min(axis=0)).astype(np.float64) - d_max
     hi = np.maximum(qpos.max(axis=0), rpos.max(axis=0)).astype(np.float64) + d_max
-    cell = d_max / 2.0
+    cell = float(d_max)
     while np.prod(np.ceil((hi - lo) / cell) + 1) > _MAX_CELLS:
         cell *= 1.5
     reach = int(np.ceil(d_max / cell))
