@@ -6,19 +6,33 @@ PoCL provides a CPU device where no GPU exists; where no OpenCL platform exists 
 
 from __future__ import annotations
 
-import functools
 import logging
 import os
 import threading
 
 log = logging.getLogger("hairgraph.opencl")
-_lock = threading.Lock()
+_lock = threading.RLock()
 
 __all__ = ["get_queue", "available", "build_program", "resolve_backend"]
 
 
-@functools.lru_cache(maxsize=None)
+_UNSET = object()
+_the_context = _UNSET
+
+
 def _context():
+    """The process's one OpenCL context (None without a device). Created under a lock:
+    two nodes starting at once on two threads must not make two contexts, or a program
+    built on one would be launched on a queue of the other (INVALID_CONTEXT)."""
+    global _the_context
+    if _the_context is _UNSET:
+        with _lock:
+            if _the_context is _UNSET:
+                _the_context = _create_context()
+    return _the_context
+
+
+def _create_context():
     try:
         import pyopencl as cl
     except Exception as exc:  # pyopencl missing or its ICD loader broken
