@@ -41,8 +41,8 @@ __kernel void grow_layer(__global const uchar *state, __global const float *voxe
     int count = 1;
     int phase = 0;  // 0: along N (eq 8), 1: along w + alpha N (eq 9)
     const float step = g->step;
+    int v = voxel_of(px, py, pz, g);  // the voxel of the tip, carried from the accepted step
     for (int it = 0; it < g->max_steps; ++it) {
-        int v = voxel_of(px, py, pz, g);
         float nx = 0.0f, ny = 0.0f, nz = 0.0f;
         float wx = 0.0f, wy = 0.0f, wz = 0.0f;
         if (v >= 0) {
@@ -59,10 +59,11 @@ __kernel void grow_layer(__global const uchar *state, __global const float *voxe
             }
         }
         float qx = px, qy = py, qz = pz;
+        int q = -1;
         int moved = 0;
         if (phase == 0) {
             qx = px + step * nx; qy = py + step * ny; qz = pz + step * nz;
-            int q = voxel_of(qx, qy, qz, g);
+            q = voxel_of(qx, qy, qz, g);
             if (q >= 0 && (state[q] & PASSABLE)) moved = 1; else phase = 1;
         }
         if (phase == 1 && !moved) {
@@ -75,18 +76,19 @@ __kernel void grow_layer(__global const uchar *state, __global const float *voxe
                 float al = alphas[3 * k];
                 float sc = step / sqrt(l2);
                 qx = px + sc * (wx + al * nx); qy = py + sc * (wy + al * ny); qz = pz + sc * (wz + al * nz);
-                int q = voxel_of(qx, qy, qz, g);
+                q = voxel_of(qx, qy, qz, g);
                 if (q >= 0 && (state[q] & IN_REGION)) { moved = 1; break; }
             }
             if (!moved && g->follow && ww > 0.0f) {  // 1: follow w anywhere, 2: while in Omega_1
                 float sc = step / sqrt(ww);
                 qx = px + sc * wx; qy = py + sc * wy; qz = pz + sc * wz;
-                if (g->follow == 1) moved = 1;
-                else { int q = voxel_of(qx, qy, qz, g); moved = q >= 0 && (state[q] & HAIR); }
+                q = voxel_of(qx, qy, qz, g);
+                moved = g->follow == 1 || (q >= 0 && (state[q] & HAIR));
             }
         }
         if (!moved) break;
         px = qx; py = qy; pz = qz;
+        v = q;
         out[3 * count] = px; out[3 * count + 1] = py; out[3 * count + 2] = pz;
         ++count;
     }
