@@ -83,12 +83,17 @@ def front_camera(width=2592, height=1944, distance=650.0, yaw_deg=0.0) -> Camera
     return Camera(K, np.zeros(0), R, -R @ eye, width, height)
 
 
-def median_time(fn, repeat):
-    times = []
+def median_time(fn, repeat, cpu=None):
+    """Median wall time of ``fn``; with a list ``cpu``, also append the median CPU time of
+    the process (all threads, OpenCL's included), which a busy machine inflates less."""
+    times, cpus = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    if cpu is not None:
+        cpu.append(statistics.median(cpus))
     return statistics.median(times)
 
 
@@ -139,8 +144,10 @@ def main():
     print(f"  load average before: {os.getloadavg()[0]:.1f}")
     if available():
         render_strands(groom, cam, head=head, backend="opencl")  # build the kernels once
-        t = median_time(lambda: render_strands(groom, cam, head=head, backend="opencl"), args.repeat)
-        print(f"  opencl: median {t:.2f} s over {args.repeat}")
+        cpu = []
+        t = median_time(lambda: render_strands(groom, cam, head=head, backend="opencl"), args.repeat, cpu)
+        print(f"  opencl: median {t:.2f} s over {args.repeat} (CPU {cpu[0]:.1f} s over {os.cpu_count()} cores; "
+              f"load average now {os.getloadavg()[0]:.1f})")
         stage_times(groom, cam, head, args.repeat)
     else:
         print("  no OpenCL device: full case skipped")

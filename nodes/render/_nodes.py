@@ -103,7 +103,10 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
     -----
     Paper §7 (rendered results beside the input photographs). The image of each view is
     :func:`hairgraph.nodes.render.render_strands` through that view's camera, including its
-    lens distortion.
+    lens distortion: Kajiya-Kay shading with deep-opacity self-shadowing, coverage
+    anti-aliasing (a strand thinner than a pixel is drawn fainter, never dropped), and
+    occlusion by front-to-back compositing of depth-sorted segments per pixel, depth-tested
+    against the head.
 
     Examples
     --------
