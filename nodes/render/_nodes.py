@@ -121,8 +121,10 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
     missing = [n for n in names if n not in known]
     if missing:
         raise NodeError(f"views {missing} are not in the capture (it has {sorted(known)})", input="views")
-    if len(lights) == 0:
-        raise NodeError("at least one light is needed", input="lights")
+    if not 1 <= len(lights) <= 8:
+        raise NodeError(f"1 to 8 lights are supported, got {len(lights)}", input="lights")
+    if not np.all(np.isfinite(np.asarray(strands.points, np.float64))):
+        raise NodeError("strand points must be finite (found NaN or inf)", input="strands")
     files = {}
     for k, name in enumerate(names):
         ctx.progress(k, len(names), f"rendering {name}")

@@ -117,6 +117,8 @@ def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Sce
         raise ValueError(f"strands: counts sum to {offsets[-1]} but there are {len(P)} points")
     if len(P) >= 2**31 - 2:
         raise ValueError("strands: more than 2^31 points")
+    if not np.all(np.isfinite(P)):
+        raise ValueError("strands: points must be finite (found NaN or inf)")
     S = len(counts)
     strand_of = np.empty(len(P) + 1, np.int32)
     strand_of[:-1] = np.repeat(np.arange(S, dtype=np.int32), counts)

@@ -83,6 +83,16 @@ def test_render_node_rejects_unknown_views(capture):
         render_node(groom(), capture, views=("front", "back"), backend="numpy")
 
 
+def test_render_node_rejects_non_finite_points_and_no_lights(capture):
+    bad = groom()
+    pts = bad.points.copy()
+    pts[5, 1] = np.nan
+    with pytest.raises(NodeError, match="finite"):
+        render_node(Strands(pts, bad.counts, bad.follicle_ids, bad.layers), capture, backend="numpy")
+    with pytest.raises(NodeError, match="lights"):
+        render_node(groom(), capture, lights=(), backend="numpy")
+
+
 def test_contact_sheet_lays_renders_beside_photos(capture, tmp_path):
     renders = render_node(groom(), capture, capture.head, backend="numpy").images
     sheet = contact_sheet(capture, renders, cell_height=72, labels=False)
