@@ -39,6 +39,18 @@ def test_demo_runs_the_seed_pipeline_unchanged():
         assert mine.get("params", {}) == seed_params, nid
 
 
+def test_gabor_variant_differs_from_seed_only_in_the_2d_observations():
+    seed = json.loads((GRAPHS / "seed.json").read_text())["nodes"]
+    gabor = json.loads((GRAPHS / "gabor.json").read_text())["nodes"]
+    assert gabor["orientation"]["type"] == "image.gabor_orientation"
+    assert gabor["oriented"]["type"] == "image.orientation_samples"
+    assert gabor["samples"]["inputs"]["strokes"] == "oriented.samples"
+    for nid, node in seed.items():
+        if nid in ("strokes", "oriented", "samples"):
+            continue
+        assert gabor[nid] == node, nid
+
+
 @pytest.mark.slow
 def test_demo_end_to_end_at_reduced_size(tmp_path):
     from pxr import Usd, UsdGeom
