@@ -30,12 +30,19 @@ def make_strands(n_strands: int, n_points: int, seed: int = 0) -> Strands:
 
 
 def median_time(fn, repeat: int) -> tuple[float, object]:
-    times, out = [], None
+    """Median wall time (and, in ``CPU_TIMES``, the median process CPU time: on a shared
+    machine the wall time also counts the time other processes held the cores)."""
+    times, cpus, out = [], [], None
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    CPU_TIMES.append(statistics.median(cpus))
     return statistics.median(times), out
+
+
+CPU_TIMES: list[float] = []
 
 
 def main() -> None:
@@ -49,18 +56,18 @@ def main() -> None:
           f"medians of {args.repeat}")
     t_lin, layers = median_time(lambda: groom_layers(strands), args.repeat)
     size = sum(len(b) for b in layers.values()) / 2**20
-    print(f"  groom_layers linear                  {t_lin:7.3f} s   ({size:.0f} MiB)")
+    print(f"  groom_layers linear                  {t_lin:7.3f} s   cpu {CPU_TIMES[-1]:6.3f} s   ({size:.0f} MiB)")
     t_cub, _ = median_time(lambda: groom_layers(strands, curve_type="cubic", resample_to=16), args.repeat)
-    print(f"  groom_layers cubic, resample_to=16   {t_cub:7.3f} s")
+    print(f"  groom_layers cubic, resample_to=16   {t_cub:7.3f} s   cpu {CPU_TIMES[-1]:6.3f} s")
     with tempfile.TemporaryDirectory() as tmp:
         root = pathlib.Path(tmp)
         for name, blob in layers.items():
             (root / name).parent.mkdir(parents=True, exist_ok=True)
             (root / name).write_bytes(blob)
         t_read, back = median_time(lambda: read_strands(root / "groom.usda"), args.repeat)
-        print(f"  read_strands                         {t_read:7.3f} s")
+        print(f"  read_strands                         {t_read:7.3f} s   cpu {CPU_TIMES[-1]:6.3f} s")
         t_val, report = median_time(lambda: validate_path(root / "groom.usda"), args.repeat)
-        print(f"  validate_path (OpenUSD + hairgraph)  {t_val:7.3f} s   ok={report['ok']}")
+        print(f"  validate_path (OpenUSD + hairgraph)  {t_val:7.3f} s   cpu {CPU_TIMES[-1]:6.3f} s   ok={report['ok']}")
     assert np.array_equal(back.counts, strands.counts)
     print(f"  write target < 5 s: {'met' if t_lin < 5 else 'MISSED'} ({t_lin / 5:.2f} of budget)")
 

@@ -78,21 +78,21 @@ def _new_stage(path: pathlib.Path, meters_per_unit: float):
 def _taper(points: np.ndarray, counts: np.ndarray, root_width: float, tip_width: float) -> np.ndarray:
     """Widths (P,) mm thinning linearly in arc length from the root width to the tip width."""
     s, lengths = arc_lengths(points, counts)
-    L = np.repeat(lengths, counts)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(L > 0, s / L, 0.0)
-    return root_width + (tip_width - root_width) * t
+    inv = np.divide(1.0, lengths, out=np.zeros_like(lengths), where=lengths > 0)
+    t = (s * np.repeat(inv, counts)).astype(np.float32)
+    return np.float32(root_width) + np.float32(tip_width - root_width) * t
 
 
 def _curve_geometry(strands: Strands, resample_to: int | None, root_width: float, tip_width: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points (mm), counts and per-point widths (mm) of the curves to write."""
-    points = np.asarray(strands.points, np.float64)
+    points = np.asarray(strands.points)
     counts = np.asarray(strands.counts, np.int64)
     widths = None if strands.widths is None else np.asarray(strands.widths, np.float64)
     if resample_to is not None:
         from ..strands import resample_polylines
-        points, counts, widths = resample_polylines(points, counts, count=int(resample_to), values=widths)
+        points, counts, widths = resample_polylines(np.asarray(points, np.float64), counts,
+                                                    count=int(resample_to), values=widths)
     if widths is None:
         widths = _taper(points, counts, root_width, tip_width)
     return points, counts, widths
@@ -103,15 +103,14 @@ def _define_curves(stage, path: str, strands: Strands, *, scale: float, curve_ty
                    purpose: str | None = None):
     from pxr import Sdf, UsdGeom
     points, counts, widths = _curve_geometry(strands, resample_to, root_width, tip_width)
-    points = points * scale
-    widths = widths * scale
+    p32 = (points * scale).astype(np.float32) if scale != 1.0 else np.asarray(points, np.float32)
+    widths = np.asarray(widths * scale, np.float32)
     curves = UsdGeom.BasisCurves.Define(stage, path)
     curves.CreateTypeAttr(curve_type)
     if curve_type == "cubic":
         curves.CreateBasisAttr(basis)
     curves.CreateWrapAttr(wrap)
     curves.CreateCurveVertexCountsAttr(_ints(counts))
-    p32 = points.astype(np.float32)
     curves.CreatePointsAttr(_vec3f(p32))
     curves.CreateWidthsAttr(_floats(widths))
     curves.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
