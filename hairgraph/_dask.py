@@ -2,12 +2,13 @@
 
 The client walks the DAG as the local scheduler does: it computes each node's cache key
 when the node's inputs are known and decides cache hits from the shared cache without
-loading anything. A miss becomes one Dask task whose key is ``"<node type>-<cache key>"``
-(the same computation is one task, whoever asks for it) and whose arguments are the
+loading anything. A miss becomes one Dask task whose key is ``"<node type>-<cache key>-
+<cache id>"`` (the same computation for the same cache is one task, whoever asks for it;
+the cache id is a short hash of the cache folder) and whose arguments are the
 futures of its upstream nodes, so values move from worker to worker; only small metadata
 (content hashes, object ids, seconds) and the requested outputs come back to the client.
 A hit whose value a computed node needs is read from the cache on a worker (a fetch task,
-``"<node type>-<cache key>-cached"``); a cached object found missing or corrupted there is
+``"<node type>-<cache key>-<cache id>-cached"``); a cached object found missing or corrupted there is
 recomputed on the cluster. The worker-side task takes the key's lock, checks the cache again (another
 run may have computed the key meanwhile), runs the node and stores its outputs, so a
 rerun with a cache on a shared path reuses every result, and a task re-run because its
@@ -385,6 +386,20 @@ class DaskExecutor(Executor):
         info = self.client.scheduler_info()
         self.jobs = max(1, sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()))
         self._closed = False
+        self._deps: dict[str, frozenset] = {}
+        self._deps_lock = threading.Lock()
+
+    def _dask_key(self, key: str, deps: frozenset) -> str:
+        """``key``, unless it was submitted with other dependencies (the same content made
+        by other upstream tasks, e.g. another capture's head): then a variant of it. Dask
+        requires one key to name one task with one set of dependencies."""
+        with self._deps_lock:
+            known = self._deps.setdefault(key, deps)
+            if known == deps:
+                return key
+            variant = f"{key}-{content_hash(sorted(deps))[:12]}"
+            self._deps.setdefault(variant, deps)
+            return variant
 
     @property
     def address(self) -> str:
@@ -425,9 +440,13 @@ class DaskExecutor(Executor):
 class _DaskRun:
     def __init__(self, executor: DaskExecutor, run: Any) -> None:
         self.distributed = _distributed()
+        self.executor = executor
         self.client = executor.client
         self.r = run
         self.cache_root = str(run.cache.root) if run.cache is not None else None
+        # in the Dask key: a task computed for one cache (or none) never stands in for
+        # another's, whose store it would not fill
+        self.cache_tag = content_hash(self.cache_root or "no cache")[:8]
         self.run_id = uuid.uuid4().hex[:12]
         self.topic = f"hairgraph-run-{self.run_id}"
         self.futures: dict[str, Any] = {}  # node -> future of its PortValues (computed or fetched)
@@ -485,7 +504,7 @@ class _DaskRun:
             # a key of its own: a Dask key must always name the same task with the same
             # dependencies, and the node's own key may be a computation still known
             fut = self.client.submit(fetch_node, self._node_ref(nid), nid, objects, hashes, self.cache_root,
-                                     key=f"{spec.name}-{r.keys[nid]}-cached")
+                                     key=f"{spec.name}-{r.keys[nid]}-{self.cache_tag}-cached")
             self.futures[nid] = fut
             self.fetched.add(nid)
         return fut
@@ -503,7 +522,9 @@ class _DaskRun:
                 inputs[port] = (self._value(src[0]), src[1])
         attempt = self.attempts[nid]
         self.attempts[nid] += 1
-        key = f"{spec.name}-{r.keys[nid]}" + (f"-retry{attempt}-{self.run_id}" if attempt else "")
+        key = f"{spec.name}-{r.keys[nid]}-{self.cache_tag}" + (f"-retry{attempt}-{self.run_id}" if attempt else "")
+        deps = frozenset(v[0].key for v in inputs.values() if v is not None)
+        key = self.executor._dask_key(key, deps)
         fut = self.client.submit(compute_node, self._node_ref(nid), nid, r.keys[nid], r.params[nid], inputs,
                                  self.cache_root, self.topic, key=key)
         self.futures[nid] = fut

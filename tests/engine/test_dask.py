@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 
+import hairgraph
 from hairgraph import Files, HairgraphError, NodeError, execute, load_graph
 
 distributed = pytest.importorskip("distributed")
@@ -134,7 +135,8 @@ def test_dask_keys_are_node_type_and_cache_key(dask_ex, tmp_path):
     with distributed.get_task_stream(dask_ex.client) as stream:
         r = execute(diamond_graph(n=123), cache=tmp_path / "cache", executor=dask_ex)
     ran = {t["key"] for t in stream.data}
-    expected = {f"{rep['type']}-{rep['key']}" for rep in r.report["nodes"].values()}
+    tag = hairgraph.content_hash(str(tmp_path / "cache"))[:8]  # the cache's id
+    expected = {f"{rep['type']}-{rep['key']}-{tag}" for rep in r.report["nodes"].values()}
     assert expected <= ran
     # the rest is bookkeeping: per-node metadata and nothing else
     assert all(k.startswith("hairgraph-meta-") for k in ran - expected)
@@ -143,8 +145,8 @@ def test_dask_keys_are_node_type_and_cache_key(dask_ex, tmp_path):
         r2 = execute(diamond_graph(n=123, factor=7.0), cache=tmp_path / "cache", executor=dask_ex)
     ran = {t["key"] for t in stream.data if not t["key"].startswith("hairgraph-meta-")}
     nodes = r2.report["nodes"]
-    assert ran == {f"{nodes[n]['type']}-{nodes[n]['key']}" for n in ("s", "sum", "f")} | {
-        f"{nodes[n]['type']}-{nodes[n]['key']}-cached" for n in ("tot", "btot")}
+    assert ran == {f"{nodes[n]['type']}-{nodes[n]['key']}-{tag}" for n in ("s", "sum", "f")} | {
+        f"{nodes[n]['type']}-{nodes[n]['key']}-{tag}-cached" for n in ("tot", "btot")}
 
 
 def test_port_values_travel_in_hairgraphs_format_never_pickle():
@@ -340,10 +342,13 @@ def test_demo_graph_at_reduced_size_matches_the_local_executor(dask_ex, tmp_path
     if not demo.is_file():
         pytest.skip("graphs/demo.json is not there")
     load_plugins()
-    inputs = {"strands": 100, "width": 64, "height": 48}
-    overrides = {"head.resolution": 5.0, "head.triangles": 2000, "groom.points": 16}
-    local = execute(demo, inputs, overrides, cache=tmp_path / "local", out_dir=tmp_path / "local-out")
-    remote = execute(demo, inputs, overrides, cache=tmp_path / "dask", out_dir=tmp_path / "dask-out", executor=dask_ex)
+    # synthetic capture through the reconstruction to the USD groom (previews and evaluation left out)
+    inputs = {"strands": 800, "width": 256, "height": 192, "follicles": 1000, "edge": 3.0}
+    overrides = {"head.resolution": 4.0, "head.triangles": 4000, "groom.points": 32}
+    outputs = ["capture_folder", "groom"]
+    local = execute(demo, inputs, overrides, cache=tmp_path / "local", out_dir=tmp_path / "local-out", outputs=outputs)
+    remote = execute(demo, inputs, overrides, cache=tmp_path / "dask", out_dir=tmp_path / "dask-out", outputs=outputs,
+                     executor=dask_ex)
     assert summary(remote) == summary(local)
     names = sorted(p.relative_to(tmp_path / "local-out") for p in (tmp_path / "local-out").rglob("*") if p.is_file())
     assert names
