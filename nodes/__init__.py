@@ -25,5 +25,8 @@ def families() -> list[str]:
 def register() -> None:
     """Import every family, registering its nodes. Heavy dependencies (OpenCV, USD,
     pymeshlab, OpenCL, OpenImageIO) are imported inside the nodes, not here."""
+    from ._meshlab import preload
+
+    preload()  # see _meshlab: pymeshlab must not be loaded first by a worker thread
     for name in families():
         importlib.import_module(f"{__name__}.{name}")
