@@ -1,7 +1,7 @@
 """Accuracy of the paper's pipeline (graphs/seed.json) on a fixed suite of synthetic captures.
 
     python benchmarks/accuracy.py [--strands 23000] [--paper-size] [--cases straight-centre,...]
-                                  [--out DIR] [--json FILE] [--report]
+                                  [--out DIR] [--json FILE] [--report] [--input on_exit=pass]
 
 For each case a synthetic head and ground-truth groom are made (``synthetic.head``,
 ``synthetic.groom``), photographed into a capture folder (``synthetic.capture``), and the
@@ -58,7 +58,7 @@ def synthetic_graph(head_params: dict, groom_params: dict, *, strands: int, widt
 
 
 def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out: pathlib.Path,
-             report: bool, log) -> dict:
+             report: bool, log, seed_inputs: dict | None = None) -> dict:
     from hairgraph.nodes.capture import load_capture
     from hairgraph.nodes.eval import report_files, strand_metrics
 
@@ -69,7 +69,8 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
                                               height=height, seed=seed), out_dir=case_dir)
     truth = synth.outputs["truth"]
     t1 = time.perf_counter()
-    recon = hairgraph.execute(SEED_GRAPH, inputs={"capture": str(case_dir / "capture"), "strands": strands},
+    recon = hairgraph.execute(SEED_GRAPH, inputs={**(seed_inputs or {}), "capture": str(case_dir / "capture"),
+                                                     "strands": strands},
                               out_dir=case_dir / "reconstruction", outputs=["strands", "groom"])
     pred = recon.outputs["strands"]
     t2 = time.perf_counter()
@@ -78,6 +79,7 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
     metrics = strand_metrics(pred, truth, head=capture.head, shell=capture.shell, details=details)
     t3 = time.perf_counter()
     metrics["case"] = {"name": name, "head": head_params, "groom": groom_params, "strands": strands,
+                       "seed_graph_inputs": dict(seed_inputs or {}),
                        "photo_size": [width, height], "seed": seed,
                        "seconds": {"synthetic": t1 - t0, "reconstruction": t2 - t1, "metrics": t3 - t2}}
     log(f"{name}: synthetic {t1 - t0:.0f} s, reconstruction {t2 - t1:.0f} s, metrics {t3 - t2:.0f} s")
@@ -98,7 +100,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="out/accuracy", help="where captures, reconstructions and reports go")
     ap.add_argument("--json", help="write every case's metrics to this JSON file")
     ap.add_argument("--report", action="store_true", help="write each case's HTML report under OUT/CASE/report")
+    ap.add_argument("--input", action="append", default=[], metavar="NAME=VALUE",
+                    help="a graph input of graphs/seed.json, e.g. on_exit=pass (repeatable)")
     args = ap.parse_args(argv)
+    seed_inputs = {}
+    for item in args.input:
+        name, sep, value = item.partition("=")
+        if not sep:
+            print(f"error: --input {item!r} is not NAME=VALUE", file=sys.stderr)
+            return 2
+        seed_inputs[name] = value
     from hairgraph.nodes.eval import metrics_table, suite_table
 
     hairgraph.load_plugins()
@@ -112,12 +123,14 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     for name in names:
         results[name] = run_case(name, strands=args.strands, width=width, height=height, seed=args.seed,
-                                 out=out, report=args.report, log=lambda m: print(m, file=sys.stderr))
+                                 out=out, report=args.report, log=lambda m: print(m, file=sys.stderr),
+                                 seed_inputs=seed_inputs)
         print(f"\n## {name} (done)\n{metrics_table(results[name])}", file=sys.stderr, flush=True)
         if args.json:  # after every case, so a long suite leaves what it finished
             pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
             pathlib.Path(args.json).write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
-    print(f"\nAccuracy of graphs/seed.json, {args.strands} strands per case, photographs {width} x {height}, "
+    given = "".join(f", {k}={v}" for k, v in seed_inputs.items())
+    print(f"\nAccuracy of graphs/seed.json{given}, {args.strands} strands per case, photographs {width} x {height}, "
           f"1 mm segments (F1 signed / unsigned; consistency at 3 mm / 30 deg)\n")
     print(suite_table(results))
     for name, m in results.items():
