@@ -5,7 +5,7 @@ nothing about hair; the node library lives in :mod:`hairgraph.nodes`.
 """
 
 from ._artefacts import Files, write_files
-from ._cache import Cache, default_cache_dir
+from ._cache import Cache, atomic_write, default_cache_dir
 from ._errors import GraphError, HairgraphError, NodeError, Problem
 from ._executor import Executor, LocalExecutor, Task, run_task
 from ._graph import Graph, GraphInput, NodeInstance, PortRef, graph_schema, load_graph
@@ -20,7 +20,7 @@ __all__ = [
     "Cache", "Context", "Executor", "File", "Files", "Folder", "Graph", "GraphError", "GraphInput",
     "HairgraphError", "LocalExecutor", "NodeError", "NodeInstance", "NodeSpec", "Observer", "ParamSpec",
     "PortRef", "PortSpec", "Problem", "Range", "RunResult", "Task", "canonical_json", "content_hash",
-    "default_cache_dir", "dump", "execute", "graph_schema", "load", "load_graph", "load_plugins",
+    "atomic_write", "default_cache_dir", "dump", "execute", "graph_schema", "load", "load_graph", "load_plugins",
     "lookup_type", "node", "node_spec", "plan", "plugin_errors", "port_type", "registered_nodes",
     "registered_types", "run_task", "type_name", "write_files", "__version__",
 ]

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import re
-import tempfile
 
 import numpy as np
 
-from hairgraph import Files, NodeError
+from hairgraph import Files, NodeError, atomic_write
 
 from ..types import Capture
 from ._load import FORMAT, MANIFEST
@@ -133,14 +131,5 @@ def write_capture(capture: Capture, folder, *, image_format: str = "png", mesh_f
     """
     folder = pathlib.Path(folder)
     for name, data in capture_files(capture, image_format=image_format, mesh_format=mesh_format).items():
-        path = folder / name
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        atomic_write(folder / name, data)
     return folder

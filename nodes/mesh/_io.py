@@ -9,14 +9,12 @@ mesh reads back equal and hashes the same every time.
 from __future__ import annotations
 
 import io
-import os
 import pathlib
 import struct
-import tempfile
 
 import numpy as np
 
-from hairgraph import NodeError
+from hairgraph import NodeError, atomic_write
 
 from ..types import Mesh
 from ._arrays import mesh_from_arrays
@@ -228,14 +226,5 @@ def write_mesh(mesh: Mesh, path) -> pathlib.Path:
     (3, 3)
     """
     path = pathlib.Path(path)
-    data = mesh_bytes(mesh, path.suffix)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=path.suffix, dir=path.parent, prefix=".tmp-")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    atomic_write(path, mesh_bytes(mesh, path.suffix))
     return path
