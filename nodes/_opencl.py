@@ -13,7 +13,8 @@ import threading
 log = logging.getLogger("hairgraph.opencl")
 _lock = threading.RLock()
 
-__all__ = ["get_queue", "available", "build_program", "resolve_backend"]
+__all__ = ["get_queue", "available", "build_program", "resolve_backend", "buffer", "shared_buffer", "read_back",
+           "host_is_device"]
 
 
 _UNSET = object()
@@ -112,3 +113,59 @@ def resolve_backend(backend: str, node_name: str) -> str:
             raise NodeError(f"{node_name}: backend 'opencl' requested but no OpenCL device is available")
         return "opencl"
     return "opencl" if available() else "numpy"
+
+
+def buffer(queue, array, *, writable: bool = False):
+    """A device buffer initialised with a copy of ``array`` (an empty array gets one element,
+    as OpenCL has no empty buffers)."""
+    import numpy as np
+    import pyopencl as cl
+
+    array = np.ascontiguousarray(array)
+    if array.nbytes == 0:
+        array = np.zeros(1, array.dtype)
+    flags = (cl.mem_flags.READ_WRITE if writable else cl.mem_flags.READ_ONLY) | cl.mem_flags.COPY_HOST_PTR
+    return cl.Buffer(queue.context, flags, hostbuf=array)
+
+
+def host_is_device(queue) -> bool:
+    """Whether the queue's device is the host CPU (PoCL), sharing its memory."""
+    import pyopencl as cl
+
+    return bool(queue.device.type & cl.device_type.CPU)
+
+
+def shared_buffer(queue, array, *, writable: bool = False, initialised: bool = True):
+    """A device buffer over ``array`` (C-contiguous, non-empty): on a CPU device (PoCL) the
+    array's own memory, with no copy in either direction, so large grids and outputs cost no
+    transfer and no second allocation; on other devices a copy of ``array`` (or, when not
+    ``initialised``, an output buffer of its size). Kernels may write into it when
+    ``writable``; :func:`read_back` then makes the results visible in ``array``. The array
+    must outlive the buffer and must not change while kernels use it."""
+    import numpy as np
+    import pyopencl as cl
+
+    if not (isinstance(array, np.ndarray) and array.flags.c_contiguous and array.nbytes):
+        raise ValueError("shared_buffer needs a non-empty C-contiguous array")
+    mf = cl.mem_flags
+    access = mf.READ_WRITE if writable else mf.READ_ONLY
+    if host_is_device(queue):
+        return cl.Buffer(queue.context, access | mf.USE_HOST_PTR, hostbuf=array)
+    if not initialised:
+        return cl.Buffer(queue.context, access, array.nbytes)
+    return cl.Buffer(queue.context, access | mf.COPY_HOST_PTR, hostbuf=array)
+
+
+def read_back(queue, buf, array) -> None:
+    """Wait for the queue, then make the first ``array.nbytes`` of ``buf`` visible in
+    ``array``: a map and unmap where ``buf`` is a :func:`shared_buffer` over ``array`` (or
+    over an array that ``array`` starts) on a CPU device, so no copy; a copy otherwise."""
+    import pyopencl as cl
+
+    if buf.flags & cl.mem_flags.USE_HOST_PTR:
+        mapped, _ = cl.enqueue_map_buffer(queue, buf, cl.map_flags.READ, 0, array.shape, array.dtype)
+        mapped.base.release(queue)
+        queue.finish()
+    else:
+        cl.enqueue_copy(queue, array, buf)
+        queue.finish()

@@ -6,12 +6,13 @@ float32 in the same order, so they agree to float tolerance (in practice bit for
 
 The voxel *state* array holds, per voxel, bit 0 = in the current region Omega_l (a hair
 voxel no earlier layer used), bit 1 = head (the normal phase may cross head voxels just
-above the root, where a voxel centre lies inside the head) and bit 2 = hair (Omega_1, used
-or not: where ``on_exit="pass"`` may still go).
+above the root, where a voxel centre lies inside the head), bit 2 = hair (Omega_1, used
+or not: where ``on_exit="pass"`` may still go) and bit 3 = the field defines w there.
 """
 
 from __future__ import annotations
 
+import mmap
 import pathlib
 from typing import Annotated, Literal
 
@@ -25,11 +26,13 @@ __all__ = ["grow", "grow_layers", "alpha_candidates", "alpha_table"]
 IN_REGION = np.uint8(1)
 HEAD = np.uint8(2)
 HAIR = np.uint8(4)  # Omega_1: stays set when a layer uses the voxel
+FLOW = np.uint8(8)  # the field defines w here (elsewhere w = 0)
+_ALPHA_LANES = 16  # grow.cl's ALPHA_LANES
 _PARAMS_DTYPE = np.dtype([
     ("ie", "<f4"), ("c0x", "<f4"), ("c0y", "<f4"), ("c0z", "<f4"),
     ("cx", "<f4"), ("cy", "<f4"), ("cz", "<f4"), ("step", "<f4"),
     ("nx", "<i4"), ("ny", "<i4"), ("nz", "<i4"), ("max_steps", "<i4"),
-    ("n_alpha", "<i4"), ("follow", "<i4"), ("n_strands", "<i4"), ("pad", "<i4"),
+    ("n_alpha", "<i4"), ("alpha_stride", "<i4"), ("follow", "<i4"), ("pad", "<i4"),
 ])
 
 
@@ -62,13 +65,11 @@ class _Volume:
         labels = grid.labels
         state = np.where((labels & VOXEL_HAIR) != 0, IN_REGION | HAIR, np.uint8(0))
         state |= np.where((labels & VOXEL_HEAD) != 0, HEAD, np.uint8(0))
+        state |= np.where(np.asarray(field.defined, bool), FLOW, np.uint8(0))
         self.state = np.ascontiguousarray(state, np.uint8).reshape(-1)
-        # per voxel (w, N) interleaved, so the kernel fetches both at once
-        self.wn = np.empty((len(self.state), 6), np.float32)
-        self.wn[:, :3] = np.asarray(field.vectors, np.float32).reshape(-1, 3)
-        self.wn[~np.asarray(field.defined, bool).reshape(-1), :3] = 0.0
-        self.wn[:, 3:] = np.asarray(grid.normals, np.float32).reshape(-1, 3)
-        self.flow, self.normals = self.wn[:, :3], self.wn[:, 3:]
+        # the field's own arrays (no copy when they are float32 already): the grids are large
+        self.flow = np.ascontiguousarray(field.vectors, np.float32).reshape(-1, 3)
+        self.normals = np.ascontiguousarray(grid.normals, np.float32).reshape(-1, 3)
 
     def voxel_of(self, p: np.ndarray) -> np.ndarray:
         """Flat voxel index (N,) of float32 points (N, 3), -1 outside the grid."""
@@ -102,7 +103,7 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: 
         inside = v >= 0
         vv = np.where(inside, v, 0)
         nrm = np.where(inside[:, None], vol.normals[vv], zero)
-        w = np.where(inside[:, None], vol.flow[vv], zero)
+        w = np.where((inside & ((vol.state[vv] & FLOW) != 0))[:, None], vol.flow[vv], zero)
         no_normal = ~(_dot(nrm, nrm) > 0)
         if no_normal.any():  # radial from the head centre
             d = p[no_normal] - vol.center
@@ -176,25 +177,44 @@ def _mark_used_numpy(vol: _Volume, points: np.ndarray, counts: np.ndarray) -> No
     vol.state[v[v >= 0]] &= ~IN_REGION
 
 
+def _untouched_points(n: int) -> np.ndarray:
+    """An uninitialised (n, 3) float32 array in fresh anonymous memory with the kernel's
+    default page policy. NumPy advises transparent huge pages for large arrays; where the
+    kernel must compact memory to find them, first touch of a few hundred MB stalled for up
+    to 0.8 s in system time here, against a steady 0.1-0.2 s with 4 KiB pages."""
+    if n == 0:
+        return np.empty((0, 3), np.float32)
+    return np.frombuffer(mmap.mmap(-1, n * 12), np.float32).reshape(n, 3)
+
+
 class _OpenCLGrower:
+    """The grid on the device (shared with the host on a CPU device: no copy) and the
+    kernels; :meth:`grow` grows one layer."""
+
+    chunk = 1 << 14  # strands per launch: bounds the scratch rows to chunk x (M + 1) points
+
     def __init__(self, vol: _Volume, table: np.ndarray, step: np.float32, max_steps: int, follow: int):
         import pyopencl as cl
 
         from hairgraph.nodes import _opencl
 
-        self.cl = cl
-        self.queue = _opencl.get_queue()
-        ctx = self.queue.context
+        self.cl, self.ocl = cl, _opencl
+        self.queue = q = _opencl.get_queue()
         src = (pathlib.Path(__file__).with_name("grow.cl")).read_text()
         prog = _opencl.build_program(src, ("-cl-fp32-correctly-rounded-divide-sqrt",))
         self.grow_kernel = cl.Kernel(prog, "grow_layer")
-        self.mark_kernel = cl.Kernel(prog, "mark_used")
+        self.apply_kernel = cl.Kernel(prog, "apply_used")
         self.pack_kernel = cl.Kernel(prog, "pack_points")
-        mf = cl.mem_flags
         self.vol = vol
-        self.state = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=vol.state)
-        self.voxels = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=vol.wn)
-        self.alphas = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(table, np.float32))
+        self.state = _opencl.shared_buffer(q, vol.state, writable=True)
+        self.used = cl.Buffer(q.context, cl.mem_flags.READ_WRITE, vol.state.nbytes)
+        cl.enqueue_fill_buffer(q, self.used, np.uint8(0), 0, vol.state.nbytes)
+        self.flow = _opencl.shared_buffer(q, vol.flow)
+        self.normals = _opencl.shared_buffer(q, vol.normals)
+        stride = -(-len(table) // 4) * 4  # grow.cl reads the candidates four at a time
+        planes = np.zeros((3, stride), np.float32)  # alpha, 2 alpha, alpha^2; zero padded
+        planes[:, :len(table)] = np.asarray(table, np.float32).T
+        self.alphas = _opencl.buffer(q, planes)
         params = np.zeros((), _PARAMS_DTYPE)
         params["ie"] = vol.inv_edge
         params["c0x"], params["c0y"], params["c0z"] = vol.c0
@@ -203,48 +223,60 @@ class _OpenCLGrower:
         params["nx"], params["ny"], params["nz"] = vol.shape
         params["max_steps"] = max_steps
         params["n_alpha"] = len(table)
+        params["alpha_stride"] = stride
         params["follow"] = int(follow)
-        self.params = params
+        self.params = _opencl.buffer(q, params.reshape(1))
         self.max_steps = max_steps
+        self.scratch = None
+        self.scratch_rows = 0
+
+    def _launch(self, kernel, n: int, *args) -> None:
+        local = 16
+        kernel(self.queue, ((n + local - 1) // local * local,), (local,), *args)
 
     def grow(self, roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Grow one layer and mark its voxels used. Returns the points of all its strands
-        packed in root order (P, 3) and the points per strand (N,)."""
-        cl = self.cl
-        ctx, n = self.queue.context, len(roots)
-        mf = cl.mem_flags
-        # launch in Morton order of the roots: consecutive work-items (run one after the
-        # other on a CPU device) then walk through the same voxels, which stay in cache
-        launch = np.argsort(_morton(roots, self.vol), kind="stable")
-        self.params["n_strands"] = n
-        pbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=self.params)
-        rbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(roots[launch], np.float32))
-        obuf = cl.Buffer(ctx, mf.READ_WRITE, n * (self.max_steps + 1) * 12)
-        cbuf = cl.Buffer(ctx, mf.READ_WRITE, n * 4)
-        local = 16
-        size = (n + local - 1) // local * local
-        self.grow_kernel(self.queue, (size,), (local,), self.state, self.voxels, pbuf, self.alphas, rbuf, obuf, cbuf)
-        self.mark_kernel(self.queue, (size,), (local,), self.state, pbuf, obuf, cbuf)
-        launched = np.empty(n, np.int32)
-        cl.enqueue_copy(self.queue, launched, cbuf)
+        """Grow one layer and take its voxels out of the region. Returns the points of all
+        its strands packed in root order (P, 3) and the points per strand (N,)."""
+        cl, q = self.cl, self.queue
+        n, row = len(roots), self.max_steps + 1
+        rows = min(n, self.chunk)
+        if rows > self.scratch_rows:
+            self.scratch = cl.Buffer(q.context, cl.mem_flags.READ_WRITE, rows * row * 12)
+            self.scratch_rows = rows
+        # room for every strand at full length; pages no strand reaches are never touched
+        packed = _untouched_points(n * row)
+        packed_buf = self.ocl.shared_buffer(q, packed, writable=True, initialised=False)
+        counts_buf = cl.Buffer(q.context, cl.mem_flags.READ_WRITE, rows * 4)
         counts = np.empty(n, np.int32)
-        counts[launch] = launched
-        offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
-        dest = np.ascontiguousarray(offsets[:-1][launch])
-        packed = np.empty((int(offsets[-1]), 3), np.float32)
-        if len(packed):
-            dbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=dest)
-            outbuf = cl.Buffer(ctx, mf.WRITE_ONLY, packed.nbytes)
-            self.pack_kernel(self.queue, (size,), (local,), pbuf, obuf, cbuf, dbuf, outbuf)
-            cl.enqueue_copy(self.queue, packed, outbuf)
-        self.queue.finish()
+        total = 0
+        for start in range(0, n, rows):  # chunks of consecutive roots
+            part = roots[start:start + rows]
+            m = len(part)
+            # launch in Morton order: consecutive work-items (run one after the other on a
+            # CPU device) then walk through the same voxels, which stay in cache
+            launch = np.argsort(_morton(part, self.vol), kind="stable")
+            roots_buf = self.ocl.buffer(q, np.ascontiguousarray(part[launch], np.float32))
+            self._launch(self.grow_kernel, m, self.state, self.used, self.flow, self.normals, self.params, self.alphas,
+                         roots_buf, np.int32(m), self.scratch, counts_buf)
+            launched = np.empty(m, np.int32)
+            cl.enqueue_copy(q, launched, counts_buf)  # blocking
+            c = counts[start:start + m]
+            c[launch] = launched
+            first = total + np.concatenate([[0], np.cumsum(c[:-1], dtype=np.int64)])
+            dest_buf = self.ocl.buffer(q, np.ascontiguousarray(first[launch], np.int64))
+            self._launch(self.pack_kernel, m, self.params, self.scratch, np.int32(m), counts_buf, dest_buf,
+                         packed_buf)
+            total += int(c.sum())
+        self._launch(self.apply_kernel, len(self.vol.state), self.state, self.used, np.int64(len(self.vol.state)))
+        packed = packed[:total]
+        if total:
+            self.ocl.read_back(q, packed_buf, packed)
+        q.finish()
         return packed, counts
 
     def read_state(self) -> np.ndarray:
-        out = np.empty_like(self.vol.state)
-        self.cl.enqueue_copy(self.queue, out, self.state)
-        self.queue.finish()
-        return out
+        self.ocl.read_back(self.queue, self.state, self.vol.state)
+        return self.vol.state
 
 
 def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, step: float = 1.0,

@@ -8,14 +8,16 @@
 #define IN_REGION 1
 #define PASSABLE 3  // region or head: the normal phase may cross head voxels near the root
 #define HAIR 4      // Omega_1, used or not
+#define FLOW 8      // the field defines w here (elsewhere w = 0)
 #define MAX_ALPHA 257
 
 typedef struct {
     float ie, c0x, c0y, c0z;  // voxel of p: floor(p * ie + c0), ie = 1 / edge, c0 = 0.5 - origin * ie
     float cx, cy, cz, step;   // head centre, segment length d
     int nx, ny, nz, max_steps;
-    int n_alpha, follow, n_strands, pad;
+    int n_alpha, alpha_stride, follow, pad;
 } GrowParams;
+
 
 // Flat index of the voxel containing (x, y, z), or -1 outside the grid. For f >= 0 the
 // truncating conversion is floor (and cheaper than calling floor).
@@ -28,94 +30,110 @@ inline int voxel_of(float x, float y, float z, __constant GrowParams *g) {
     return ((int)fi * g->ny + (int)fj) * g->nz + (int)fk;  // grids hold < 2^31 voxels
 }
 
-// alphas holds, per candidate k, (alpha_k, 2 alpha_k, alpha_k^2), largest alpha first:
-// u_k = (w + alpha_k N) / |w + alpha_k N|, |w + alpha N|^2 = w.w + 2 alpha w.N + alpha^2 N.N.
-__kernel void grow_layer(__global const uchar *state, __global const float *voxels, __constant GrowParams *g,
-                         __constant float *alphas, __global const float *roots,
-                         __global float *points, __global int *counts) {
+// One step of one strand from tip p in voxel v (eq 8 while *phase is 0, else eq 9); writes
+// the next point to q and its voxel to *qv, and returns whether the strand moved.
+// alphas holds three planes of alpha_stride floats (a multiple of 4, zero padded): alpha_k,
+// 2 alpha_k and alpha_k^2, largest alpha first: u_k = (w + alpha_k N) / |w + alpha_k N|, with
+// |w + alpha N|^2 = w.w + 2 alpha w.N + alpha^2 N.N.
+inline int grow_step(float px, float py, float pz, int v, int *phase, float *q, int *qv,
+                     __global const uchar *state, __global const float *flow, __global const float *normals,
+                     __constant GrowParams *g, __constant float *alphas) {
+    const float step = g->step;
+    float nx = 0.0f, ny = 0.0f, nz = 0.0f;
+    float wx = 0.0f, wy = 0.0f, wz = 0.0f;
+    if (v >= 0) {
+        __global const float *n3 = normals + 3 * (long)v;
+        nx = n3[0]; ny = n3[1]; nz = n3[2];
+        if (state[v] & FLOW) {
+            __global const float *w3 = flow + 3 * (long)v;
+            wx = w3[0]; wy = w3[1]; wz = w3[2];
+        }
+    }
+    if (!((nx * nx + ny * ny) + nz * nz > 0.0f)) {  // no voxel normal: radial from the head centre
+        float dx = px - g->cx, dy = py - g->cy, dz = pz - g->cz;
+        float l2 = (dx * dx + dy * dy) + dz * dz;
+        if (l2 > 0.0f) {
+            float inv = 1.0f / sqrt(l2);
+            nx = dx * inv; ny = dy * inv; nz = dz * inv;
+        }
+    }
+    float qx, qy, qz;
+    int k;
+    if (*phase == 0) {
+        qx = px + step * nx; qy = py + step * ny; qz = pz + step * nz;
+        k = voxel_of(qx, qy, qz, g);
+        if (k >= 0 && (state[k] & PASSABLE)) { q[0] = qx; q[1] = qy; q[2] = qz; *qv = k; return 1; }
+        *phase = 1;
+    }
+    float ww = (wx * wx + wy * wy) + wz * wz;
+    float wn = (wx * nx + wy * ny) + wz * nz;
+    float nn = (nx * nx + ny * ny) + nz * nz;
+    // four candidates at a time in SIMD lanes: their square roots and divisions run side by
+    // side, so the typical step (accepted among the first four) waits for one of each
+    for (int a = 0; a < g->n_alpha; a += 4) {
+        float4 al = vload4(0, alphas + a);
+        float4 l2 = (ww + vload4(0, alphas + g->alpha_stride + a) * wn) + vload4(0, alphas + 2 * g->alpha_stride + a) * nn;
+        float4 sc = step / sqrt(l2);
+        float4 cx = px + sc * (wx + al * nx), cy = py + sc * (wy + al * ny), cz = pz + sc * (wz + al * nz);
+        float4 fi = cx * g->ie + g->c0x, fj = cy * g->ie + g->c0y, fk = cz * g->ie + g->c0z;
+        int4 ok = (l2 > 0.0f) & (fi >= 0.0f) & (fi < (float)g->nx) & (fj >= 0.0f) & (fj < (float)g->ny)
+                  & (fk >= 0.0f) & (fk < (float)g->nz) & ((int4)(0, 1, 2, 3) < g->n_alpha - a);
+        int4 idx = (convert_int4(fi) * g->ny + convert_int4(fj)) * g->nz + convert_int4(fk);
+#define TRY_LANE(c) \
+        if (ok.c && (state[idx.c] & IN_REGION)) { q[0] = cx.c; q[1] = cy.c; q[2] = cz.c; *qv = idx.c; return 1; }
+        TRY_LANE(s0) TRY_LANE(s1) TRY_LANE(s2) TRY_LANE(s3)
+#undef TRY_LANE
+    }
+    if (g->follow && ww > 0.0f) {  // 1: follow w anywhere, 2: while in Omega_1
+        float sc = step / sqrt(ww);
+        qx = px + sc * wx; qy = py + sc * wy; qz = pz + sc * wz;
+        k = voxel_of(qx, qy, qz, g);
+        if (g->follow == 1 || (k >= 0 && (state[k] & HAIR))) { q[0] = qx; q[1] = qy; q[2] = qz; *qv = k; return 1; }
+    }
+    return 0;
+}
+
+// One strand per work-item: roots (n, 3) in, points (n, max_steps + 1, 3) and counts (n) out.
+// Every voxel a point lies in (the root's included) gets IN_REGION set in `used`; strands of
+// one layer read only `state`, so they do not see each other (apply_used removes the used
+// voxels from the region after the layer). Work-items may store the same byte concurrently.
+__kernel void grow_layer(__global const uchar *state, __global uchar *used, __global const float *flow,
+                         __global const float *normals, __constant GrowParams *g, __constant float *alphas,
+                         __global const float *roots, int n, __global float *points, __global int *counts) {
     int s = get_global_id(0);
-    if (s >= g->n_strands) return;
+    if (s >= n) return;
     __global float *out = points + (long)s * ((g->max_steps + 1) * 3);
-    float px = roots[3 * s], py = roots[3 * s + 1], pz = roots[3 * s + 2];
-    out[0] = px; out[1] = py; out[2] = pz;
+    float p[3] = {roots[3 * s], roots[3 * s + 1], roots[3 * s + 2]};
+    out[0] = p[0]; out[1] = p[1]; out[2] = p[2];
     int count = 1;
     int phase = 0;  // 0: along N (eq 8), 1: along w + alpha N (eq 9)
-    const float step = g->step;
-    int v = voxel_of(px, py, pz, g);  // the voxel of the tip, carried from the accepted step
+    int v = voxel_of(p[0], p[1], p[2], g);  // the tip's voxel, carried from step to step
+    if (v >= 0) used[v] = IN_REGION;
     for (int it = 0; it < g->max_steps; ++it) {
-        float nx = 0.0f, ny = 0.0f, nz = 0.0f;
-        float wx = 0.0f, wy = 0.0f, wz = 0.0f;
-        if (v >= 0) {
-            __global const float *wn6 = voxels + 6 * (long)v;
-            wx = wn6[0]; wy = wn6[1]; wz = wn6[2];
-            nx = wn6[3]; ny = wn6[4]; nz = wn6[5];
-        }
-        if (!((nx * nx + ny * ny) + nz * nz > 0.0f)) {  // no voxel normal: radial from the head centre
-            float dx = px - g->cx, dy = py - g->cy, dz = pz - g->cz;
-            float l2 = (dx * dx + dy * dy) + dz * dz;
-            if (l2 > 0.0f) {
-                float inv = 1.0f / sqrt(l2);
-                nx = dx * inv; ny = dy * inv; nz = dz * inv;
-            }
-        }
-        float qx = px, qy = py, qz = pz;
-        int q = -1;
-        int moved = 0;
-        if (phase == 0) {
-            qx = px + step * nx; qy = py + step * ny; qz = pz + step * nz;
-            q = voxel_of(qx, qy, qz, g);
-            if (q >= 0 && (state[q] & PASSABLE)) moved = 1; else phase = 1;
-        }
-        if (phase == 1 && !moved) {
-            float ww = (wx * wx + wy * wy) + wz * wz;
-            float wn = (wx * nx + wy * ny) + wz * nz;
-            float nn = (nx * nx + ny * ny) + nz * nz;
-            for (int k = 0; k < g->n_alpha; ++k) {
-                float l2 = (ww + alphas[3 * k + 1] * wn) + alphas[3 * k + 2] * nn;
-                if (!(l2 > 0.0f)) continue;
-                float al = alphas[3 * k];
-                float sc = step / sqrt(l2);
-                qx = px + sc * (wx + al * nx); qy = py + sc * (wy + al * ny); qz = pz + sc * (wz + al * nz);
-                q = voxel_of(qx, qy, qz, g);
-                if (q >= 0 && (state[q] & IN_REGION)) { moved = 1; break; }
-            }
-            if (!moved && g->follow && ww > 0.0f) {  // 1: follow w anywhere, 2: while in Omega_1
-                float sc = step / sqrt(ww);
-                qx = px + sc * wx; qy = py + sc * wy; qz = pz + sc * wz;
-                q = voxel_of(qx, qy, qz, g);
-                moved = g->follow == 1 || (q >= 0 && (state[q] & HAIR));
-            }
-        }
-        if (!moved) break;
-        px = qx; py = qy; pz = qz;
-        v = q;
-        out[3 * count] = px; out[3 * count + 1] = py; out[3 * count + 2] = pz;
+        if (!grow_step(p[0], p[1], p[2], v, &phase, p, &v, state, flow, normals, g, alphas)) break;
+        if (v >= 0) used[v] = IN_REGION;
+        out[3 * count] = p[0]; out[3 * count + 1] = p[1]; out[3 * count + 2] = p[2];
         ++count;
     }
     counts[s] = count;
 }
 
-// Omega_{l+1} = Omega_l minus every voxel a point of this layer lies in.
-__kernel void mark_used(__global uchar *state, __constant GrowParams *g,
-                        __global const float *points, __global const int *counts) {
-    int s = get_global_id(0);
-    if (s >= g->n_strands) return;
-    __global const float *pts = points + (long)s * ((g->max_steps + 1) * 3);
-    int n = counts[s];
-    for (int i = 0; i < n; ++i) {
-        int v = voxel_of(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2], g);
-        if (v >= 0) state[v] &= (uchar)~IN_REGION;
-    }
+// Omega_{l+1} = Omega_l minus every voxel a point of the layer lies in; clears `used`.
+__kernel void apply_used(__global uchar *state, __global uchar *used, long n_voxels) {
+    long i = get_global_id(0);
+    if (i >= n_voxels) return;
+    uchar u = used[i];
+    if (u) { state[i] &= (uchar)~u; used[i] = 0; }
 }
 
-// Copy each strand's points (row `s` of the per-layer buffer) to `dest[s]` in a packed
-// output, so only the points grown come back to the host, already in follicle order.
-__kernel void pack_points(__constant GrowParams *g, __global const float *points,
+// Copy each strand's points (row `s` of grow_layer's output) to point `dest[s]` of a packed
+// output, so only the points grown reach the host, already in follicle order.
+__kernel void pack_points(__constant GrowParams *g, __global const float *points, int n,
                           __global const int *counts, __global const long *dest, __global float *out) {
     int s = get_global_id(0);
-    if (s >= g->n_strands) return;
+    if (s >= n) return;
     __global const float *src = points + (long)s * ((g->max_steps + 1) * 3);
     __global float *dst = out + 3 * dest[s];
-    int n = 3 * counts[s];
-    for (int i = 0; i < n; ++i) dst[i] = src[i];
+    int floats = 3 * counts[s];
+    for (int i = 0; i < floats; ++i) dst[i] = src[i];
 }

@@ -184,3 +184,28 @@ def test_interleaved_layers_keep_follicle_order(meridian_field, follicles_cap, g
     if len(results) == 2:
         np.testing.assert_array_equal(results[0].counts, results[1].counts)
         np.testing.assert_allclose(results[0].points, results[1].points, atol=1e-4)
+
+
+@needs_opencl
+def test_opencl_in_many_launches_equals_numpy(grown, meridian_field, follicles_cap, monkeypatch):
+    """A layer larger than one launch grows in chunks through one scratch buffer: the
+    points still land in follicle order, the region still shrinks once per layer."""
+    from hairgraph.nodes.strands import _grow
+
+    monkeypatch.setattr(_grow._OpenCLGrower, "chunk", 7)
+    cl = grow(meridian_field, follicles_cap, layers="follicles", backend="opencl")
+    np.testing.assert_array_equal(cl.counts, grown.counts)
+    np.testing.assert_array_equal(cl.points, grown.points)
+
+
+@needs_opencl
+def test_opencl_final_region_equals_numpy(meridian_field, follicles_cap):
+    """The region left after the last layer (the voxels no strand used) is the same."""
+    from hairgraph.nodes.strands import grow_layers
+
+    roots = np.asarray(follicles_cap.positions, np.float32)
+    layers = np.asarray(follicles_cap.layers, np.int32)
+    _, _, a = grow_layers(meridian_field, roots, layers, length=80.0, backend="numpy")
+    _, _, b = grow_layers(meridian_field, roots, layers, length=80.0, backend="opencl")
+    np.testing.assert_array_equal(a, b)
+    assert (a & 1).sum() < ((meridian_field.grid.labels & 1) != 0).sum()  # layers used voxels
