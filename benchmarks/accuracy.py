@@ -1,7 +1,7 @@
 """Accuracy of the paper's pipeline (graphs/seed.json) on a fixed suite of synthetic captures.
 
     python benchmarks/accuracy.py [--strands 23000] [--paper-size] [--cases straight-centre,...]
-                                  [--out DIR] [--json FILE] [--report] [--input on_exit=pass]
+                                  [--out DIR] [--json FILE] [--report] [--input NAME=VALUE ...]
 
 For each case a synthetic head and ground-truth groom are made (``synthetic.head``,
 ``synthetic.groom``), photographed into a capture folder (``synthetic.capture``), and the
@@ -71,7 +71,8 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
     t1 = time.perf_counter()
     recon = hairgraph.execute(SEED_GRAPH, inputs={**(seed_inputs or {}), "capture": str(case_dir / "capture"),
                                                      "strands": strands},
-                              out_dir=case_dir / "reconstruction", outputs=["strands", "groom"])
+                              out_dir=case_dir / "reconstruction", outputs=["strands", "groom"],
+                              inputs_from_text=True)  # --input values are text, as on the command line
     pred = recon.outputs["strands"]
     t2 = time.perf_counter()
     capture = load_capture(case_dir / "capture")
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="write every case's metrics to this JSON file")
     ap.add_argument("--report", action="store_true", help="write each case's HTML report under OUT/CASE/report")
     ap.add_argument("--input", action="append", default=[], metavar="NAME=VALUE",
-                    help="a graph input of graphs/seed.json, e.g. on_exit=pass (repeatable)")
+                    help="a graph input of graphs/seed.json, e.g. on_exit=pass or max_length=400 (repeatable)")
     args = ap.parse_args(argv)
     seed_inputs = {}
     for item in args.input:

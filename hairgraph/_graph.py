@@ -377,6 +377,12 @@ class Graph:
                 problems.append(Problem(pointer(*err.absolute_path), _schema_message(err)))
         nodes_spec = registered_nodes()
         types = registered_types()
+        from ._plugins import load_plugins, plugins_loaded
+
+        wanted = {inst.type for inst in self.nodes.values()} | {gi.type for gi in self.inputs.values()}
+        if not plugins_loaded() and not wanted <= (set(nodes_spec) | set(types) | set(SCALAR_INPUT_TYPES)):
+            load_plugins()  # a type the graph names may come from an installed node library
+            nodes_spec, types = registered_nodes(), registered_types()
 
         for name, gi in self.inputs.items():
             if gi.type not in SCALAR_INPUT_TYPES and gi.type not in types:
@@ -391,10 +397,8 @@ class Graph:
         for nid, inst in self.nodes.items():
             spec = nodes_spec.get(inst.type)
             if spec is None:
-                from ._plugins import plugin_errors, plugins_loaded
+                from ._plugins import plugin_errors
                 broken = "".join(f"; node library {n!r} failed to load: {e}" for n, e in plugin_errors().items())
-                if not plugins_loaded():
-                    broken += "; node libraries are not loaded yet: call hairgraph.load_plugins() first"
                 problems.append(Problem(pointer("nodes", nid, "type"), f"unknown node type {inst.type!r}"
                                         + _suggest(inst.type, nodes_spec) + broken))
                 continue
@@ -562,8 +566,9 @@ def load_graph(source: str | os.PathLike | Mapping[str, Any], *, validate: bool 
         A graph file, or its JSON document. Relative paths in a file resolve against the
         file's folder; in a dict, against the current directory.
     validate : bool
-        Check the graph (raise :class:`GraphError` listing every problem). Node types must
-        be registered first: call :func:`hairgraph.load_plugins` (the CLI does).
+        Check the graph (raise :class:`GraphError` listing every problem). A node or port
+        type not registered yet loads the installed node libraries
+        (:func:`hairgraph.load_plugins`) first.
 
     Returns
     -------

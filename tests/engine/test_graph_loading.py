@@ -195,9 +195,26 @@ def test_broken_node_library_is_reported_next_to_unknown_types(monkeypatch):
         hairgraph.load_plugins(force=True, strict=True)
 
 
-def test_unknown_type_before_plugins_are_loaded_says_so(monkeypatch):
+def test_types_of_installed_libraries_load_on_demand():
+    """A fresh process validates a graph of the installed node library without calling
+    load_plugins: the first unknown type loads the libraries."""
+    import subprocess
+    import sys
+
+    code = ("import hairgraph, hairgraph._plugins as p; assert not p.plugins_loaded(); "
+            "g = hairgraph.load_graph('graphs/seed.json'); assert p.plugins_loaded(); print(len(g.nodes))")
+    root = pathlib.Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout.split()[-1]) > 10
+
+
+def test_unknown_type_tries_the_node_libraries_once(monkeypatch):
     from hairgraph import _plugins
 
     monkeypatch.setattr(_plugins, "_loaded", False)
+    calls = []
+    monkeypatch.setattr(_plugins, "load_plugins", lambda **kw: calls.append(kw) or [])
     found = problems_of(doc(nodes={"x": {"type": "studio.thing"}}))
-    assert "call hairgraph.load_plugins()" in found["/nodes/x/type"]
+    assert "unknown node type 'studio.thing'" in found["/nodes/x/type"]
+    assert len(calls) == 1  # one attempt, for the unknown type
