@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import pathlib
 
 import numpy as np
@@ -15,7 +16,7 @@ _MAX_CELLS = 1 << 26
 def match_opencl(query, ref, thresholds, *, want_strand: bool) -> dict:
     import pyopencl as cl
 
-    from .._opencl import build_program, get_queue
+    from .._opencl import buffer, build_program, get_queue
 
     T, M = len(thresholds), len(query)
     d_max = max(d for d, _ in thresholds)
@@ -61,8 +62,7 @@ def match_opencl(query, ref, thresholds, *, want_strand: bool) -> dict:
     prog = build_program(_SOURCE.read_text(), options)
     mf = cl.mem_flags
 
-    def buf(a):
-        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+    buf = functools.partial(buffer, queue)
 
     bits = np.empty(M, np.uint32)
     strand = np.empty((T, 2, M), np.int32) if want_strand else np.empty(1, np.int32)

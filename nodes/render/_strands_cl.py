@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import pathlib
 
 import numpy as np
@@ -84,17 +86,8 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     prog = _program(len(sc.light_cams))
     mf = cl.mem_flags
 
-    def ro(a):
-        a = np.ascontiguousarray(a)
-        if a.nbytes == 0:
-            a = np.zeros(1, a.dtype)
-        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
-
-    def rw(a):
-        a = np.ascontiguousarray(a)
-        if a.nbytes == 0:
-            a = np.zeros(1, a.dtype)
-        return cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=a)
+    ro = functools.partial(_opencl.buffer, queue)
+    rw = functools.partial(_opencl.buffer, queue, writable=True)
 
     V = len(sc.P)
     W, H = sc.width, sc.height
@@ -182,23 +175,17 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
     import pyopencl as cl
 
     queue = _opencl.get_queue()
-    ctx = queue.context
     prog = _program(len(sc.light_cams))
-    mf = cl.mem_flags
-
-    def ro(a):
-        a = np.ascontiguousarray(a)
-        if a.nbytes == 0:
-            a = np.zeros(1, a.dtype)
-        return cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+    ro = functools.partial(_opencl.buffer, queue)
+    rw = functools.partial(_opencl.buffer, queue, writable=True)
 
     V = len(sc.P)
     geo = np.zeros((V + 1, 4), np.float32)
     color = np.zeros((V + 1, 4), np.float32)
     if V == 0:
         return geo, color
-    geo_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=geo)
-    color_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=color)
+    geo_buf = rw(geo)
+    color_buf = rw(color)
     has_widths = sc.widths is not None
     cl.Kernel(prog, "shade_vertices")(
         queue, ((V + _LANES - 1) // _LANES,), None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of), ro(sc.offsets),
@@ -208,14 +195,14 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
     cl.enqueue_copy(queue, geo, geo_buf)
     cl.enqueue_copy(queue, color, color_buf)
     raw = np.full(sc.map_offsets[-1], np.inf, np.float32)
-    raw_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=raw.view(np.int32))
+    raw_buf = rw(raw.view(np.int32))
     lights = ro(_light_cams(sc))
     n_l = np.int32(len(sc.light_cams))
     half = ((V + 1) // 2,)
     cl.Kernel(prog, "splat_first")(queue, half, None, ro(sc.P.ravel()), np.int32(V), lights, n_l, raw_buf)
     cl.enqueue_copy(queue, raw.view(np.int32), raw_buf)
     layers = np.zeros(sc.map_offsets[-1] * S.DEEP_LAYERS, np.int32)
-    layers_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=layers)
+    layers_buf = rw(layers)
     has = sc.widths is not None
     cl.Kernel(prog, "splat_opacity")(queue, half, None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of),
                                      ro(sc.offsets), ro(sc.widths if has else np.zeros(1, np.float32)),

@@ -209,3 +209,13 @@ def test_opencl_final_region_equals_numpy(meridian_field, follicles_cap):
     _, _, b = grow_layers(meridian_field, roots, layers, length=80.0, backend="opencl")
     np.testing.assert_array_equal(a, b)
     assert (a & 1).sum() < ((meridian_field.grid.labels & 1) != 0).sum()  # layers used voxels
+
+
+@needs_opencl
+def test_opencl_with_device_memory_equals_numpy(grown, meridian_field, follicles_cap, monkeypatch):
+    """The path a GPU takes: grid and output copied to and from device memory instead of
+    shared with the host (forced here on the CPU device)."""
+    monkeypatch.setattr(_opencl, "host_is_device", lambda queue: False)
+    cl = grow(meridian_field, follicles_cap, layers="follicles", backend="opencl")
+    np.testing.assert_array_equal(cl.counts, grown.counts)
+    np.testing.assert_array_equal(cl.points, grown.points)
