@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 import tempfile
 from typing import Annotated, Literal, NamedTuple, Optional
@@ -25,7 +26,7 @@ class RenderOutputs(NamedTuple):
     images: Files
 
 
-@node("render.strands", version=1)
+@node("render.strands", version=2)
 def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
             views: tuple[str, ...] = (),
             hair_color: Color = (0.20, 0.11, 0.055),
@@ -35,6 +36,7 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
             ambient: Annotated[float, Range(0, None)] = 0.06,
             width_mm: Annotated[float, Range(0, None, exclusive_min=True)] = 0.08,
             tip_width: Annotated[float, Range(0, 1)] = 0.5,
+            widths: Literal["stored", "uniform"] = "stored",
             opacity: Annotated[float, Range(0, 1)] = 0.9,
             specular: tuple[float, float] = (0.3, 0.3),
             exponents: tuple[float, float] = (80.0, 20.0),
@@ -72,6 +74,10 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
         Hair width at the root (mm), where the strands carry no widths.
     tip_width : float
         Width at the tip as a fraction of the root width.
+    widths : {"stored", "uniform"}
+        "stored": the strands' own per-point widths where they carry them; "uniform":
+        width_mm tapering to tip_width for every strand, as ``synthetic.capture`` draws its
+        photographs (so a ground truth renders like the photographs of it).
     opacity : float
         Opacity of a hair that covers a pixel.
     specular : (float, float)
@@ -125,6 +131,8 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
         raise NodeError(f"1 to 8 lights are supported, got {len(lights)}", input="lights")
     if not np.all(np.isfinite(np.asarray(strands.points, np.float64))):
         raise NodeError("strand points must be finite (found NaN or inf)", input="strands")
+    if widths == "uniform" and strands.widths is not None:
+        strands = dataclasses.replace(strands, widths=None)
     files = {}
     for k, name in enumerate(names):
         ctx.progress(k, len(names), f"rendering {name}")

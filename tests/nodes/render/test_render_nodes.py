@@ -119,3 +119,20 @@ def test_contact_sheet_with_reference_column_and_labels(capture, tmp_path):
 def test_contact_sheet_needs_matching_renders(capture):
     with pytest.raises(NodeError, match="no render"):
         contact_sheet(capture, Files.from_mapping({"renders/back.png": b"x"}))
+
+
+def test_render_node_uniform_widths_ignore_the_stored_ones(capture, tmp_path):
+    import dataclasses
+
+    plain = groom()
+    thin = dataclasses.replace(plain, widths=np.full(len(plain.points), 0.01, np.float32))
+    kw = dict(views=("front",), width_mm=0.6, backend="numpy")
+    as_stored = render_node(thin, capture, None, **kw).images.blobs[0]
+    uniform = render_node(thin, capture, None, widths="uniform", **kw).images.blobs[0]
+    assert uniform == render_node(plain, capture, None, **kw).images.blobs[0]
+
+    def hair_pixels(blob):
+        pixels = decode(blob, ".png", tmp_path)[0]
+        return int((np.abs(pixels - pixels[0, -1]).sum(axis=2) > 0.02).sum())  # corner: background
+
+    assert hair_pixels(uniform) > 2 * hair_pixels(as_stored) > 0
