@@ -14,14 +14,14 @@ from __future__ import annotations
 
 import mmap
 import pathlib
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Sequence
 
 import numpy as np
 
 from hairgraph import Context, NodeError, Range, node
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, FlowField, Follicles, Strands
 
-__all__ = ["grow", "grow_layers", "alpha_candidates", "alpha_table"]
+__all__ = ["grow", "grow_layers", "alpha_candidates", "alpha_table", "steering_turns"]
 
 IN_REGION = np.uint8(1)
 HEAD = np.uint8(2)
@@ -32,7 +32,7 @@ _PARAMS_DTYPE = np.dtype([
     ("ie", "<f4"), ("c0x", "<f4"), ("c0y", "<f4"), ("c0z", "<f4"),
     ("cx", "<f4"), ("cy", "<f4"), ("cz", "<f4"), ("step", "<f4"),
     ("nx", "<i4"), ("ny", "<i4"), ("nz", "<i4"), ("max_steps", "<i4"),
-    ("n_alpha", "<i4"), ("alpha_stride", "<i4"), ("follow", "<i4"), ("pad", "<i4"),
+    ("n_alpha", "<i4"), ("alpha_stride", "<i4"), ("follow", "<i4"), ("n_steer", "<i4"),
 ])
 
 
@@ -44,6 +44,12 @@ def alpha_candidates(alpha_min: float, alpha_max: float, steps: int) -> np.ndarr
     if steps == 1:
         return np.array([alpha_max], np.float32)
     return np.tan(np.linspace(np.arctan(alpha_max), np.arctan(alpha_min), steps)).astype(np.float32)
+
+
+def steering_turns(angles: Sequence[float]) -> np.ndarray:
+    """(cos, sin, 1 - cos) per steering angle in degrees, float32, as both backends use them."""
+    rad = np.radians(np.asarray(angles, np.float64).reshape(-1))
+    return np.stack([np.cos(rad), np.sin(rad), 1.0 - np.cos(rad)], axis=1).astype(np.float32).reshape(-1, 3)
 
 
 def alpha_table(alphas: np.ndarray) -> np.ndarray:
@@ -85,8 +91,42 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]  # the kernel's order
 
 
+def _first_inside(vol: _Volume, p: np.ndarray, w: np.ndarray, n: np.ndarray, table: np.ndarray,
+                  step: np.float32) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the first candidate of eq 9 (largest alpha first) whose next point from p
+    along w + alpha N lies in the current region: its index (len(table) where none does)
+    and that point."""
+    k = np.full(len(p), len(table), np.int32)
+    q = np.zeros_like(p)
+    ww, wn, nn = _dot(w, w), _dot(w, n), _dot(n, n)
+    todo = np.arange(len(p))
+    for i, (alpha, twice, squared) in enumerate(table):
+        if len(todo) == 0:
+            break
+        l2 = (ww[todo] + twice * wn[todo]) + squared * nn[todo]
+        t = todo[l2 > 0]
+        sc = step / np.sqrt(l2[l2 > 0])
+        qa = p[t] + sc[:, None] * (w[t] + alpha * n[t])
+        vq = vol.voxel_of(qa)
+        ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & IN_REGION) != 0)
+        k[t[ok]] = i
+        q[t[ok]] = qa[ok]
+        todo = todo[k[todo] == len(table)]
+    return k, q
+
+
+def _turned(w: np.ndarray, n: np.ndarray, turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """w turned about n by +angle and -angle (Rodrigues, turn = (cos, sin, 1 - cos)):
+    w' = (w cos +- (n x w) sin) + n (n.w)(1 - cos), in grow.cl's operation order."""
+    c, s, omc = (np.float32(x) for x in turn)
+    cross = np.stack([n[:, 1] * w[:, 2] - n[:, 2] * w[:, 1], n[:, 2] * w[:, 0] - n[:, 0] * w[:, 2],
+                      n[:, 0] * w[:, 1] - n[:, 1] * w[:, 0]], axis=1)
+    a, b, e = w * c, cross * s, n * (_dot(n, w) * omc)[:, None]
+    return (a + b) + e, (a - b) + e
+
+
 def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: np.float32,
-                      max_steps: int, follow: int) -> tuple[np.ndarray, np.ndarray]:
+                      max_steps: int, follow: int, turns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(roots)
     points = np.zeros((n, max_steps + 1, 3), np.float32)
     points[:, 0] = roots
@@ -95,6 +135,7 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: 
     phase = np.zeros(n, np.int8)
     active = np.arange(n)
     zero, one = np.float32(0), np.float32(1)
+    none = len(table)
     for _ in range(max_steps):
         if len(active) == 0:
             break
@@ -125,34 +166,33 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: 
             phase[active[normal[~ok]]] = 1
         # flow phase, eq 9: the largest alpha whose next point stays inside the region
         pending = np.flatnonzero((phase[active] == 1) & ~moved)
-        pp, wp, np_ = p[pending], w[pending], nrm[pending]
-        ww, wn, nn = _dot(wp, wp), _dot(wp, np_), _dot(np_, np_)
-        todo = np.arange(len(pending))
-        for alpha, twice, squared in table:
+        k, qa = _first_inside(vol, p[pending], w[pending], nrm[pending], table, step)
+        q[pending[k < none]] = qa[k < none]
+        moved[pending[k < none]] = True
+        # steering: w turned about N to both sides, the side with the larger alpha first
+        todo = pending[k == none]
+        for turn in turns:
             if len(todo) == 0:
                 break
-            l2 = (ww[todo] + twice * wn[todo]) + squared * nn[todo]
-            good = l2 > 0
-            t = todo[good]
-            sc = step / np.sqrt(l2[good])
-            qa = pp[t] + sc[:, None] * (wp[t] + alpha * np_[t])
-            vq = vol.voxel_of(qa)
-            ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & IN_REGION) != 0)
-            q[pending[t[ok]]] = qa[ok]
-            moved[pending[t[ok]]] = True
-            done = np.zeros(len(pending), bool)
-            done[t[ok]] = True
-            todo = todo[~done[todo]]
+            plus, minus = _turned(w[todo], nrm[todo], turn)
+            kp, qp = _first_inside(vol, p[todo], plus, nrm[todo], table, step)
+            km, qm = _first_inside(vol, p[todo], minus, nrm[todo], table, step)
+            take_plus = (kp < none) & (kp <= km)
+            found = take_plus | (km < none)
+            q[todo[found]] = np.where(take_plus[:, None], qp, qm)[found]
+            moved[todo[found]] = True
+            todo = todo[~found]
         if follow and len(todo):  # 1: follow w anywhere, 2: while inside Omega_1
-            t = todo[ww[todo] > 0]
-            sc = step / np.sqrt(ww[t])
-            qf = pp[t] + sc[:, None] * wp[t]
+            wt = w[todo]
+            ww = _dot(wt, wt)
+            t, wt = todo[ww > 0], wt[ww > 0]
+            qf = p[t] + (step / np.sqrt(ww[ww > 0]))[:, None] * wt
             if follow == 2:
                 vq = vol.voxel_of(qf)
                 ok = (vq >= 0) & ((vol.state[np.where(vq >= 0, vq, 0)] & HAIR) != 0)
                 t, qf = t[ok], qf[ok]
-            q[pending[t]] = qf
-            moved[pending[t]] = True
+            q[t] = qf
+            moved[t] = True
         go = active[moved]
         pos[go] = q[moved]
         points[go, counts[go]] = q[moved]
@@ -193,7 +233,8 @@ class _OpenCLGrower:
 
     chunk = 1 << 14  # strands per launch: bounds the scratch rows to chunk x (M + 1) points
 
-    def __init__(self, vol: _Volume, table: np.ndarray, step: np.float32, max_steps: int, follow: int):
+    def __init__(self, vol: _Volume, table: np.ndarray, step: np.float32, max_steps: int, follow: int,
+                 turns: np.ndarray):
         import pyopencl as cl
 
         from hairgraph.nodes import _opencl
@@ -214,7 +255,8 @@ class _OpenCLGrower:
         stride = -(-len(table) // 4) * 4  # grow.cl reads the candidates four at a time
         planes = np.zeros((3, stride), np.float32)  # alpha, 2 alpha, alpha^2; zero padded
         planes[:, :len(table)] = np.asarray(table, np.float32).T
-        self.alphas = _opencl.buffer(q, planes)
+        # then (cos, sin, 1 - cos) per steering angle
+        self.alphas = _opencl.buffer(q, np.concatenate([planes.ravel(), np.asarray(turns, np.float32).ravel()]))
         params = np.zeros((), _PARAMS_DTYPE)
         params["ie"] = vol.inv_edge
         params["c0x"], params["c0y"], params["c0z"] = vol.c0
@@ -225,6 +267,7 @@ class _OpenCLGrower:
         params["n_alpha"] = len(table)
         params["alpha_stride"] = stride
         params["follow"] = int(follow)
+        params["n_steer"] = len(turns)
         self.params = _opencl.buffer(q, params.reshape(1))
         self.max_steps = max_steps
         self.scratch = None
@@ -281,10 +324,12 @@ class _OpenCLGrower:
 
 def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, step: float = 1.0,
                 length: float = 300.0, alpha_min: float = -8.0, alpha_max: float = 0.5, alpha_steps: int = 9,
-                on_exit: str = "stop", backend: str = "numpy", progress=None
+                steer: Sequence[float] = (), on_exit: str = "stop", backend: str = "numpy", progress=None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grow one strand per root, layer by layer.
 
+    ``steer`` lists angles (degrees) by which w is turned about N, to both sides, when no
+    alpha keeps a strand inside (see :func:`grow`).
     ``layer_of`` (N,) gives each root's layer; layers grow in increasing order, each in the
     region its predecessors left (Omega_{l+1} = Omega_l minus the voxels of layer l's points).
     Returns the points of all strands concatenated in root order (P, 3) float32, the number of
@@ -299,8 +344,9 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     step32 = np.float32(step)
     max_steps = int(np.floor(length / step + 1e-9))
     follow = {"stop": 0, "follow": 1, "pass": 2}[on_exit]
+    turns = steering_turns(steer)
     roots = np.ascontiguousarray(roots, np.float32)
-    grower = _OpenCLGrower(vol, table, step32, max_steps, follow) if backend == "opencl" else None
+    grower = _OpenCLGrower(vol, table, step32, max_steps, follow, turns) if backend == "opencl" else None
     counts = np.zeros(len(roots), np.int64)
     chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (strand indices, their points packed)
     levels = np.unique(layer_of)
@@ -309,7 +355,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
         if grower is not None:
             packed, c = grower.grow(roots[members])
         else:
-            points, c = _grow_layer_numpy(vol, roots[members], table, step32, max_steps, follow)
+            points, c = _grow_layer_numpy(vol, roots[members], table, step32, max_steps, follow, turns)
             _mark_used_numpy(vol, points, c)
             packed = points[np.arange(points.shape[1])[None, :] < c[:, None]]
             del points
@@ -332,7 +378,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     return out, counts.astype(np.int32), state
 
 
-@node("strands.grow", version=4)
+@node("strands.grow", version=5)
 def grow(field: FlowField, follicles: Follicles, *,
          step: Annotated[float, Range(0.05, None)] = 1.0,
          length: Annotated[float, Range(0.0, None, exclusive_min=True)] = 300.0,
@@ -340,6 +386,7 @@ def grow(field: FlowField, follicles: Follicles, *,
          alpha_min: float = -8.0,
          alpha_max: float = 0.5,
          alpha_steps: Annotated[int, Range(1, 257)] = 9,
+         steer: tuple[float, ...] = (),
          on_exit: Literal["stop", "follow", "pass"] = "stop",
          backend: Literal["auto", "numpy", "opencl"] = "auto",
          ctx: Context) -> Strands:
@@ -368,9 +415,17 @@ def grow(field: FlowField, follicles: Follicles, *,
     alpha_steps : int
         Number of alphas tried, evenly spaced in the angle atan(alpha) from alpha_max down
         to alpha_min.
+    steer : tuple of float
+        Steering angles in degrees (0 < angle <= 180), tried in order when no alpha keeps the
+        next point inside the region: w turned about N by +angle and by -angle, each swept
+        with the alphas; the side whose largest alpha inside is larger wins (+angle on a
+        tie). Empty (the paper): no steering. (30, 60) lets a strand go round an earlier
+        layer's strand lying across its way instead of ending there; the region rule still
+        holds, so layers still share no voxel.
     on_exit : {"stop", "follow", "pass"}
-        When no alpha keeps the next point inside the region: "stop" the strand (method.md's
-        reading: the end of the hair volume); "follow" w unmodified wherever it leads; "pass":
+        When no alpha (and no steering angle) keeps the next point inside the region:
+        "stop" the strand (method.md's reading: the end of the hair volume); "follow" w
+        unmodified wherever it leads; "pass":
         follow w while the next point stays in the hair volume Omega_1, through voxels earlier
         layers used (where few strands per layer leave pockets that would end strands early).
     backend : {"auto", "numpy", "opencl"}
@@ -406,6 +461,9 @@ def grow(field: FlowField, follicles: Follicles, *,
 
     if alpha_min > alpha_max:
         raise NodeError(f"alpha_min ({alpha_min}) must not exceed alpha_max ({alpha_max})", input="alpha_min")
+    bad = [a for a in steer if not 0.0 < float(a) <= 180.0]
+    if bad:
+        raise NodeError(f"steering angles must lie in (0, 180] degrees, got {bad}", input="steer")
     n = len(follicles)
     if n == 0:
         raise NodeError("no follicles to grow from", input="follicles")
@@ -428,7 +486,8 @@ def grow(field: FlowField, follicles: Follicles, *,
     ctx.log.info("growing %d strands in %d layers (%s)", n, len(np.unique(layer_of)), which)
     points, counts, _ = grow_layers(field, np.asarray(follicles.positions, np.float32)[order], layer_of[order],
                                     step=step, length=length, alpha_min=alpha_min, alpha_max=alpha_max,
-                                    alpha_steps=alpha_steps, on_exit=on_exit, backend=which, progress=ctx.progress)
+                                    alpha_steps=alpha_steps, steer=steer, on_exit=on_exit, backend=which,
+                                    progress=ctx.progress)
     grown = counts >= 2
     if not grown.all():
         ctx.log.info("%d of %d follicles found no room to grow", int((~grown).sum()), n)

@@ -9,13 +9,12 @@
 #define PASSABLE 3  // region or head: the normal phase may cross head voxels near the root
 #define HAIR 4      // Omega_1, used or not
 #define FLOW 8      // the field defines w here (elsewhere w = 0)
-#define MAX_ALPHA 257
 
 typedef struct {
     float ie, c0x, c0y, c0z;  // voxel of p: floor(p * ie + c0), ie = 1 / edge, c0 = 0.5 - origin * ie
     float cx, cy, cz, step;   // head centre, segment length d
     int nx, ny, nz, max_steps;
-    int n_alpha, alpha_stride, follow, pad;
+    int n_alpha, alpha_stride, follow, n_steer;
 } GrowParams;
 
 
@@ -30,11 +29,42 @@ inline int voxel_of(float x, float y, float z, __constant GrowParams *g) {
     return ((int)fi * g->ny + (int)fj) * g->nz + (int)fk;  // grids hold < 2^31 voxels
 }
 
+// The first candidate of eq 9 (largest alpha first) whose next point from p along
+// w + alpha N lies in the current region: its index, with the point in q and its voxel in
+// *qv; n_alpha where none does. Four candidates at a time in SIMD lanes: their square roots
+// and divisions run side by side, so the typical step (accepted among the first four) waits
+// for one of each. alphas holds three planes of alpha_stride floats (a multiple of 4, zero
+// padded): alpha_k, 2 alpha_k and alpha_k^2, with u_k = (w + alpha_k N) / |w + alpha_k N|
+// and |w + alpha N|^2 = w.w + 2 alpha w.N + alpha^2 N.N.
+inline int first_inside(float px, float py, float pz, float wx, float wy, float wz, float nx, float ny, float nz,
+                        float *q, int *qv, __global const uchar *state, __constant GrowParams *g,
+                        __constant float *alphas) {
+    const float step = g->step;
+    float ww = (wx * wx + wy * wy) + wz * wz;
+    float wn = (wx * nx + wy * ny) + wz * nz;
+    float nn = (nx * nx + ny * ny) + nz * nz;
+    for (int a = 0; a < g->n_alpha; a += 4) {
+        float4 al = vload4(0, alphas + a);
+        float4 l2 = (ww + vload4(0, alphas + g->alpha_stride + a) * wn) + vload4(0, alphas + 2 * g->alpha_stride + a) * nn;
+        float4 sc = step / sqrt(l2);
+        float4 cx = px + sc * (wx + al * nx), cy = py + sc * (wy + al * ny), cz = pz + sc * (wz + al * nz);
+        float4 fi = cx * g->ie + g->c0x, fj = cy * g->ie + g->c0y, fk = cz * g->ie + g->c0z;
+        int4 ok = (l2 > 0.0f) & (fi >= 0.0f) & (fi < (float)g->nx) & (fj >= 0.0f) & (fj < (float)g->ny)
+                  & (fk >= 0.0f) & (fk < (float)g->nz) & ((int4)(0, 1, 2, 3) < g->n_alpha - a);
+        int4 idx = (convert_int4(fi) * g->ny + convert_int4(fj)) * g->nz + convert_int4(fk);
+#define TRY_LANE(c, lane) \
+        if (ok.c && (state[idx.c] & IN_REGION)) { q[0] = cx.c; q[1] = cy.c; q[2] = cz.c; *qv = idx.c; return a + lane; }
+        TRY_LANE(s0, 0) TRY_LANE(s1, 1) TRY_LANE(s2, 2) TRY_LANE(s3, 3)
+#undef TRY_LANE
+    }
+    return g->n_alpha;
+}
+
 // One step of one strand from tip p in voxel v (eq 8 while *phase is 0, else eq 9); writes
-// the next point to q and its voxel to *qv, and returns whether the strand moved.
-// alphas holds three planes of alpha_stride floats (a multiple of 4, zero padded): alpha_k,
-// 2 alpha_k and alpha_k^2, largest alpha first: u_k = (w + alpha_k N) / |w + alpha_k N|, with
-// |w + alpha N|^2 = w.w + 2 alpha w.N + alpha^2 N.N.
+// the next point to q and its voxel to *qv, and returns whether the strand moved. When no
+// alpha keeps the strand inside, w turned about N by each steering angle (cos, sin, 1 - cos
+// after the alpha planes in `alphas`) is tried to both sides; the side with the larger alpha
+// wins, the positive one on a tie.
 inline int grow_step(float px, float py, float pz, int v, int *phase, float *q, int *qv,
                      __global const uchar *state, __global const float *flow, __global const float *normals,
                      __constant GrowParams *g, __constant float *alphas) {
@@ -65,25 +95,28 @@ inline int grow_step(float px, float py, float pz, int v, int *phase, float *q, 
         if (k >= 0 && (state[k] & PASSABLE)) { q[0] = qx; q[1] = qy; q[2] = qz; *qv = k; return 1; }
         *phase = 1;
     }
-    float ww = (wx * wx + wy * wy) + wz * wz;
-    float wn = (wx * nx + wy * ny) + wz * nz;
-    float nn = (nx * nx + ny * ny) + nz * nz;
-    // four candidates at a time in SIMD lanes: their square roots and divisions run side by
-    // side, so the typical step (accepted among the first four) waits for one of each
-    for (int a = 0; a < g->n_alpha; a += 4) {
-        float4 al = vload4(0, alphas + a);
-        float4 l2 = (ww + vload4(0, alphas + g->alpha_stride + a) * wn) + vload4(0, alphas + 2 * g->alpha_stride + a) * nn;
-        float4 sc = step / sqrt(l2);
-        float4 cx = px + sc * (wx + al * nx), cy = py + sc * (wy + al * ny), cz = pz + sc * (wz + al * nz);
-        float4 fi = cx * g->ie + g->c0x, fj = cy * g->ie + g->c0y, fk = cz * g->ie + g->c0z;
-        int4 ok = (l2 > 0.0f) & (fi >= 0.0f) & (fi < (float)g->nx) & (fj >= 0.0f) & (fj < (float)g->ny)
-                  & (fk >= 0.0f) & (fk < (float)g->nz) & ((int4)(0, 1, 2, 3) < g->n_alpha - a);
-        int4 idx = (convert_int4(fi) * g->ny + convert_int4(fj)) * g->nz + convert_int4(fk);
-#define TRY_LANE(c) \
-        if (ok.c && (state[idx.c] & IN_REGION)) { q[0] = cx.c; q[1] = cy.c; q[2] = cz.c; *qv = idx.c; return 1; }
-        TRY_LANE(s0) TRY_LANE(s1) TRY_LANE(s2) TRY_LANE(s3)
-#undef TRY_LANE
+    if (first_inside(px, py, pz, wx, wy, wz, nx, ny, nz, q, qv, state, g, alphas) < g->n_alpha) return 1;
+    if (g->n_steer) {
+        // Rodrigues: w' = (w cos + (N x w) sin) + N (N.w)(1 - cos)
+        float d = (nx * wx + ny * wy) + nz * wz;
+        float rx = ny * wz - nz * wy, ry = nz * wx - nx * wz, rz = nx * wy - ny * wx;
+        __constant float *turn = alphas + 3 * g->alpha_stride;
+        for (int m = 0; m < g->n_steer; ++m) {
+            float c = turn[3 * m], sn = turn[3 * m + 1], omc = turn[3 * m + 2];
+            float ax = wx * c, ay = wy * c, az = wz * c;
+            float bx = rx * sn, by = ry * sn, bz = rz * sn;
+            float ex = nx * (d * omc), ey = ny * (d * omc), ez = nz * (d * omc);
+            float qp[3], qm[3];
+            int vp, vm;
+            int kp = first_inside(px, py, pz, (ax + bx) + ex, (ay + by) + ey, (az + bz) + ez, nx, ny, nz,
+                                  qp, &vp, state, g, alphas);
+            int km = first_inside(px, py, pz, (ax - bx) + ex, (ay - by) + ey, (az - bz) + ez, nx, ny, nz,
+                                  qm, &vm, state, g, alphas);
+            if (kp < g->n_alpha && kp <= km) { q[0] = qp[0]; q[1] = qp[1]; q[2] = qp[2]; *qv = vp; return 1; }
+            if (km < g->n_alpha) { q[0] = qm[0]; q[1] = qm[1]; q[2] = qm[2]; *qv = vm; return 1; }
+        }
     }
+    float ww = (wx * wx + wy * wy) + wz * wz;
     if (g->follow && ww > 0.0f) {  // 1: follow w anywhere, 2: while in Omega_1
         float sc = step / sqrt(ww);
         qx = px + sc * wx; qy = py + sc * wy; qz = pz + sc * wz;

@@ -219,3 +219,45 @@ def test_opencl_with_device_memory_equals_numpy(grown, meridian_field, follicles
     cl = grow(meridian_field, follicles_cap, layers="follicles", backend="opencl")
     np.testing.assert_array_equal(cl.counts, grown.counts)
     np.testing.assert_array_equal(cl.points, grown.points)
+
+
+def test_steering_goes_round_a_blocking_strand(meridian_field, follicles_cap):
+    """A strand whose way down the meridian is blocked by an earlier layer's strand lying
+    across it stops without steering, and goes round it with steering; layers still share
+    no voxel."""
+    from hairgraph.nodes.strands import grow_layers
+
+    roots = np.asarray(follicles_cap.positions, np.float32)
+    layers = np.asarray(follicles_cap.layers, np.int32)
+    plain = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, backend="numpy")
+    steered = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, steer=(30.0, 60.0),
+                   backend="numpy")
+    assert steered.counts.sum() > plain.counts.sum()
+    grid = meridian_field.grid
+    flat = np.ravel_multi_index(grid.index_of(steered.points).T, grid.shape)
+    layer = np.repeat(steered.layers, steered.counts)
+    grown_point = np.ones(len(flat), bool)
+    grown_point[steered.offsets[:-1]] = False
+    owners = {}
+    for f, level in zip(flat[grown_point].tolist(), layer[grown_point].tolist()):
+        owners.setdefault(f, set()).add(level)
+    assert max(len(o) for o in owners.values()) == 1
+    _, _, state = grow_layers(meridian_field, roots, layers, length=120.0, steer=(30.0, 60.0))
+    assert (state & 1).sum() < (grow_layers(meridian_field, roots, layers, length=120.0)[2] & 1).sum()
+
+
+@needs_opencl
+@pytest.mark.parametrize("on_exit", ["stop", "pass"])
+def test_numpy_equals_opencl_with_steering(meridian_field, follicles_cap, spheres, on_exit):
+    for field, fol in ((meridian_field, follicles_cap),
+                       (spheres.field(flow="around", edge=1.5), spheres.follicles(n=200, y_min=0.3, layers=3))):
+        kw = dict(layers="follicles", length=120.0, steer=(25.0, 50.0, 100.0), on_exit=on_exit)
+        a = grow(field, fol, backend="numpy", **kw)
+        b = grow(field, fol, backend="opencl", **kw)
+        np.testing.assert_array_equal(a.counts, b.counts)
+        np.testing.assert_array_equal(a.points, b.points)
+
+
+def test_steering_angles_are_checked(meridian_field, follicles_cap):
+    with pytest.raises(NodeError, match="steer"):
+        grow(meridian_field, follicles_cap, layers="follicles", steer=(0.0,), backend="numpy")
