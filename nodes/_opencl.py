@@ -160,9 +160,12 @@ def read_back(queue, buf, array) -> None:
     """Wait for the queue, then make the first ``array.nbytes`` of ``buf`` visible in
     ``array``: a map and unmap where ``buf`` is a :func:`shared_buffer` over ``array`` (or
     over an array that ``array`` starts) on a CPU device, so no copy; a copy otherwise."""
+    import numpy as np
     import pyopencl as cl
 
     if buf.flags & cl.mem_flags.USE_HOST_PTR:
+        if buf.get_host_array((1,), np.uint8).ctypes.data != array.ctypes.data or array.nbytes > buf.size:
+            raise ValueError("read_back of a shared buffer needs the array it was made over (or a prefix of it)")
         mapped, _ = cl.enqueue_map_buffer(queue, buf, cl.map_flags.READ, 0, array.shape, array.dtype)
         mapped.base.release(queue)
         queue.finish()

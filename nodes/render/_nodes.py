@@ -53,7 +53,8 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
     Parameters
     ----------
     strands : Strands
-        The groom, mm; its per-point widths and per-strand colours are used when set.
+        The groom, mm; its per-strand colours are used when set, and its per-point widths
+        too unless ``widths`` is "uniform".
     capture : Capture
         Supplies the cameras (and image sizes) of its views.
     head : Mesh, optional
@@ -71,7 +72,8 @@ def strands(strands: Strands, capture: Capture, head: Optional[Mesh] = None, *,
     ambient : float
         Ambient light intensity (hair ambient is attenuated by its depth in the hair).
     width_mm : float
-        Hair width at the root (mm), where the strands carry no widths.
+        Hair width at the root (mm), where the strands carry no widths (for every strand with
+        ``widths="uniform"``).
     tip_width : float
         Width at the tip as a fraction of the root width.
     widths : {"stored", "uniform"}

@@ -27,7 +27,6 @@ IN_REGION = np.uint8(1)
 HEAD = np.uint8(2)
 HAIR = np.uint8(4)  # Omega_1: stays set when a layer uses the voxel
 FLOW = np.uint8(8)  # the field defines w here (elsewhere w = 0)
-_ALPHA_LANES = 16  # grow.cl's ALPHA_LANES
 _PARAMS_DTYPE = np.dtype([
     ("ie", "<f4"), ("c0x", "<f4"), ("c0y", "<f4"), ("c0z", "<f4"),
     ("cx", "<f4"), ("cy", "<f4"), ("cz", "<f4"), ("step", "<f4"),
@@ -47,8 +46,13 @@ def alpha_candidates(alpha_min: float, alpha_max: float, steps: int) -> np.ndarr
 
 
 def steering_turns(angles: Sequence[float]) -> np.ndarray:
-    """(cos, sin, 1 - cos) per steering angle in degrees, float32, as both backends use them."""
-    rad = np.radians(np.asarray(angles, np.float64).reshape(-1))
+    """(cos, sin, 1 - cos) per steering angle in degrees, float32, as both backends use them.
+    Raises NodeError (input ``steer``) for an angle outside (0, 180]."""
+    deg = np.asarray(angles, np.float64).reshape(-1)
+    bad = deg[~((deg > 0.0) & (deg <= 180.0))]
+    if len(bad):
+        raise NodeError(f"steering angles must lie in (0, 180] degrees, got {bad.tolist()}", input="steer")
+    rad = np.radians(deg)
     return np.stack([np.cos(rad), np.sin(rad), 1.0 - np.cos(rad)], axis=1).astype(np.float32).reshape(-1, 3)
 
 
@@ -218,13 +222,16 @@ def _mark_used_numpy(vol: _Volume, points: np.ndarray, counts: np.ndarray) -> No
 
 
 def _untouched_points(n: int) -> np.ndarray:
-    """An uninitialised (n, 3) float32 array in fresh anonymous memory with the kernel's
-    default page policy. NumPy advises transparent huge pages for large arrays; where the
-    kernel must compact memory to find them, first touch of a few hundred MB stalled for up
-    to 0.8 s in system time here, against a steady 0.1-0.2 s with 4 KiB pages."""
+    """A zero (n, 3) float32 array in fresh private anonymous memory without huge pages;
+    pages never written cost nothing. NumPy advises transparent huge pages for large arrays;
+    where the kernel must compact memory to find them, first touch of a few hundred MB
+    stalled for up to 0.8 s in system time here, against a steady 0.1-0.2 s with 4 KiB pages."""
     if n == 0:
         return np.empty((0, 3), np.float32)
-    return np.frombuffer(mmap.mmap(-1, n * 12), np.float32).reshape(n, 3)
+    memory = mmap.mmap(-1, n * 12, flags=mmap.MAP_PRIVATE)
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        memory.madvise(mmap.MADV_NOHUGEPAGE)
+    return np.frombuffer(memory, np.float32).reshape(n, 3)
 
 
 class _OpenCLGrower:
@@ -288,33 +295,43 @@ class _OpenCLGrower:
             self.scratch_rows = rows
         # room for every strand at full length; pages no strand reaches are never touched
         packed = _untouched_points(n * row)
-        packed_buf = self.ocl.shared_buffer(q, packed, writable=True, initialised=False)
+        shared = self.ocl.host_is_device(q)
+        if shared:  # the kernels pack straight into the host array
+            packed_buf = self.ocl.shared_buffer(q, packed, writable=True)
+        else:  # device memory for one chunk's points, copied out after each chunk
+            packed_buf = cl.Buffer(q.context, cl.mem_flags.READ_WRITE, rows * row * 12)
         counts_buf = cl.Buffer(q.context, cl.mem_flags.READ_WRITE, rows * 4)
         counts = np.empty(n, np.int32)
         total = 0
-        for start in range(0, n, rows):  # chunks of consecutive roots
-            part = roots[start:start + rows]
-            m = len(part)
-            # launch in Morton order: consecutive work-items (run one after the other on a
-            # CPU device) then walk through the same voxels, which stay in cache
-            launch = np.argsort(_morton(part, self.vol), kind="stable")
-            roots_buf = self.ocl.buffer(q, np.ascontiguousarray(part[launch], np.float32))
-            self._launch(self.grow_kernel, m, self.state, self.used, self.flow, self.normals, self.params, self.alphas,
-                         roots_buf, np.int32(m), self.scratch, counts_buf)
-            launched = np.empty(m, np.int32)
-            cl.enqueue_copy(q, launched, counts_buf)  # blocking
-            c = counts[start:start + m]
-            c[launch] = launched
-            first = total + np.concatenate([[0], np.cumsum(c[:-1], dtype=np.int64)])
-            dest_buf = self.ocl.buffer(q, np.ascontiguousarray(first[launch], np.int64))
-            self._launch(self.pack_kernel, m, self.params, self.scratch, np.int32(m), counts_buf, dest_buf,
-                         packed_buf)
-            total += int(c.sum())
-        self._launch(self.apply_kernel, len(self.vol.state), self.state, self.used, np.int64(len(self.vol.state)))
-        packed = packed[:total]
-        if total:
-            self.ocl.read_back(q, packed_buf, packed)
-        q.finish()
+        try:
+            for start in range(0, n, rows):  # chunks of consecutive roots
+                part = roots[start:start + rows]
+                m = len(part)
+                # launch in Morton order: consecutive work-items (run one after the other on a
+                # CPU device) then walk through the same voxels, which stay in cache
+                launch = np.argsort(_morton(part, self.vol), kind="stable")
+                roots_buf = self.ocl.buffer(q, np.ascontiguousarray(part[launch], np.float32))
+                self._launch(self.grow_kernel, m, self.state, self.used, self.flow, self.normals, self.params,
+                             self.alphas, roots_buf, np.int32(m), self.scratch, counts_buf)
+                launched = np.empty(m, np.int32)
+                cl.enqueue_copy(q, launched, counts_buf)  # blocking
+                c = counts[start:start + m]
+                c[launch] = launched
+                first = np.concatenate([[0], np.cumsum(c[:-1], dtype=np.int64)]) + (total if shared else 0)
+                dest_buf = self.ocl.buffer(q, np.ascontiguousarray(first[launch], np.int64))
+                self._launch(self.pack_kernel, m, self.params, self.scratch, np.int32(m), counts_buf, dest_buf,
+                             packed_buf)
+                grown = int(c.sum())
+                if not shared and grown:
+                    cl.enqueue_copy(q, packed[total:total + grown], packed_buf)  # blocking
+                total += grown
+            self._launch(self.apply_kernel, len(self.vol.state), self.state, self.used,
+                         np.int64(len(self.vol.state)))
+            packed = packed[:total]
+            if shared and total:
+                self.ocl.read_back(q, packed_buf, packed)
+        finally:  # no kernel may still use host memory when an error unwinds past it
+            q.finish()
         return packed, counts
 
     def read_state(self) -> np.ndarray:
@@ -461,9 +478,6 @@ def grow(field: FlowField, follicles: Follicles, *,
 
     if alpha_min > alpha_max:
         raise NodeError(f"alpha_min ({alpha_min}) must not exceed alpha_max ({alpha_max})", input="alpha_min")
-    bad = [a for a in steer if not 0.0 < float(a) <= 180.0]
-    if bad:
-        raise NodeError(f"steering angles must lie in (0, 180] degrees, got {bad}", input="steer")
     n = len(follicles)
     if n == 0:
         raise NodeError("no follicles to grow from", input="follicles")

@@ -63,3 +63,18 @@ def test_shared_buffers_carry_kernel_results_back():
     assert _opencl.buffer(q, np.zeros(0, np.float32)).size == 4  # one element for an empty array
     with pytest.raises(ValueError):
         _opencl.shared_buffer(q, np.zeros((4, 4), np.float32)[:, 1])
+
+
+def test_read_back_needs_the_array_of_a_shared_buffer():
+    if not _opencl.available():
+        pytest.skip("no OpenCL device (PoCL not installed)")
+    import numpy as np
+
+    q = _opencl.get_queue()
+    a = np.zeros(100, np.float32)
+    buf = _opencl.shared_buffer(q, a, writable=True)
+    if not _opencl.host_is_device(q):
+        pytest.skip("not a CPU device: shared buffers are copies")
+    with pytest.raises(ValueError, match="array it was made over"):
+        _opencl.read_back(q, buf, np.zeros(100, np.float32))
+    _opencl.read_back(q, buf, a[:10])  # a prefix is fine

@@ -261,3 +261,47 @@ def test_numpy_equals_opencl_with_steering(meridian_field, follicles_cap, sphere
 def test_steering_angles_are_checked(meridian_field, follicles_cap):
     with pytest.raises(NodeError, match="steer"):
         grow(meridian_field, follicles_cap, layers="follicles", steer=(0.0,), backend="numpy")
+
+
+@needs_opencl
+def test_error_between_launches_leaves_no_kernel_on_freed_memory(meridian_field, follicles_cap, monkeypatch):
+    """An exception between two chunk launches propagates after the queue has drained (the
+    output is host memory the device writes into); the next growth works."""
+    from hairgraph.nodes.strands import _grow
+
+    monkeypatch.setattr(_grow._OpenCLGrower, "chunk", 5)
+    real, calls = _grow._morton, []
+
+    def failing_morton(points, vol):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("injected")
+        return real(points, vol)
+
+    monkeypatch.setattr(_grow, "_morton", failing_morton)
+    with pytest.raises(RuntimeError, match="injected"):
+        grow(meridian_field, follicles_cap, layers="follicles", backend="opencl")
+    monkeypatch.setattr(_grow, "_morton", real)
+    again = grow(meridian_field, follicles_cap, layers="follicles", backend="opencl")
+    assert again.counts.sum() > len(again.counts)
+
+
+def test_growth_output_memory_is_private():
+    """The output array is private anonymous memory (a fork does not share its writes)."""
+    import sys
+
+    from hairgraph.nodes.strands import _grow
+
+    a = _grow._untouched_points(100_000)
+    assert a.flags.writeable and not a[:10].any()
+    if not sys.platform.startswith("linux"):
+        return
+    start = a.ctypes.data
+    with open("/proc/self/maps") as maps:
+        for line in maps:
+            lo, hi = (int(x, 16) for x in line.split()[0].split("-"))
+            if lo <= start < hi:
+                assert line.split()[1][3] == "p", line  # rw-p, not rw-s
+                break
+        else:
+            pytest.fail("mapping not found")
