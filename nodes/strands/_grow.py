@@ -357,6 +357,8 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
         raise NodeError(f"the voxel grid {field.grid.shape} has 2^31 voxels or more: use a larger edge",
                         input="field")
     vol = _Volume(field)
+    if not np.any(vol.state & IN_REGION):
+        raise NodeError("the flow field's grid has no hair voxels: no room to grow strands", input="field")
     table = alpha_table(alpha_candidates(alpha_min, alpha_max, alpha_steps))
     step32 = np.float32(step)
     max_steps = int(np.floor(length / step + 1e-9))

@@ -305,3 +305,16 @@ def test_growth_output_memory_is_private():
                 break
         else:
             pytest.fail("mapping not found")
+
+
+def test_a_grid_without_hair_is_a_clear_error(meridian_field, follicles_cap):
+    import dataclasses
+
+    from hairgraph.nodes.types import VOXEL_HAIR
+
+    grid = meridian_field.grid
+    bare = dataclasses.replace(grid, labels=(grid.labels & ~np.uint8(VOXEL_HAIR)).astype(grid.labels.dtype))
+    field = dataclasses.replace(meridian_field, grid=bare)
+    for backend in ["numpy"] + (["opencl"] if _opencl.available() else []):
+        with pytest.raises(NodeError, match="no hair voxels"):
+            grow(field, follicles_cap, layers="follicles", backend=backend)
