@@ -1,6 +1,14 @@
-"""Test-suite wide options: ``--slow`` runs the tests marked ``slow`` too (CI does)."""
+"""Test-suite wide options: ``--slow`` runs the tests marked ``slow`` too (CI does); this folder
+on ``sys.path``, so tests import the shared sphere meshes with ``from meshes import ...``."""
+
+import pathlib
+import sys
 
 import pytest
+
+HERE = str(pathlib.Path(__file__).resolve().parent)
+if HERE not in sys.path:
+    sys.path.insert(0, HERE)
 
 
 def pytest_addoption(parser):

@@ -7,7 +7,6 @@ import pathlib
 
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
 
 from hairgraph import GraphError, HairgraphError, load_plugins
 from hairgraph._batch import capture_names, find_captures, run_batch, summary_text
@@ -17,23 +16,16 @@ from conftest import run_cli, write_graph  # noqa: E402
 W, H = 48, 36
 
 
-def sphere(radius, center, n=60):
-    from hairgraph.nodes.mesh import clean_mesh, mesh_from_arrays
-
-    i = np.arange(n) + 0.5
-    phi, theta = np.arccos(1 - 2 * i / n), np.pi * (1 + 5 ** 0.5) * i
-    p = np.c_[np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)]
-    return clean_mesh(mesh_from_arrays(p * radius + np.asarray(center), ConvexHull(p).simplices))
-
-
 def tiny_capture(seed: int):
     """A small capture (two views, a sphere head and shell) that differs per seed."""
     from hairgraph.nodes.camera import look_at
     from hairgraph.nodes.types import Capture, Image, View
+    from meshes import uv_sphere
 
     rng = np.random.default_rng(seed)
     centre = np.array([0.0, 1600.0, 0.0])
-    head = sphere(80.0 + seed, centre)
+    head = uv_sphere(80.0 + seed, rings=6, segments=12, center=centre)
+    shell = uv_sphere(95.0 + seed, rings=6, segments=12, center=centre)
     d = rng.normal(size=(8, 3))
     landmarks = {f"lm{i}": (centre + 90 * v / np.linalg.norm(v)).tolist() for i, v in enumerate(d)}
     views = []
@@ -44,7 +36,7 @@ def tiny_capture(seed: int):
         views.append(View(name, Image(pixels, "sRGB", f"{name}.png"), cam, rng.random((H, W)) < 0.3,
                           {n: p.tolist() for n, p in zip(landmarks, uv)}))
     boundary = np.array([[60 * np.cos(a), 1660.0, 60 * np.sin(a)] for a in np.linspace(0, 2 * np.pi, 9)[:-1]])
-    return Capture(tuple(views), head, sphere(95.0 + seed, centre), None, boundary, "top",
+    return Capture(tuple(views), head, shell, None, boundary, "top",
                    np.array([[20.5, 15.0], [24.0, 16.0], [28.0, 17.5]]), landmarks)
 
 

@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
 
 from hairgraph import Files, content_hash, node_spec
 from hairgraph.nodes._imageio import srgb_to_linear, write_image
@@ -14,15 +13,15 @@ from hairgraph.nodes.capture import capture_files, capture_schema, load, load_ca
 from hairgraph.nodes.mesh import clean_mesh, mesh_from_arrays, mesh_bytes
 from hairgraph.nodes.types import Capture, Image, View
 
+from meshes import uv_sphere
+
 W, H = 96, 72
 M = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # Z up -> Y up
 
 
-def sphere(radius, n=120, center=(0.0, 0.0, 0.0)):
-    i = np.arange(n) + 0.5
-    phi, theta = np.arccos(1 - 2 * i / n), np.pi * (1 + 5 ** 0.5) * i
-    p = np.c_[np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)]
-    return clean_mesh(mesh_from_arrays(p * radius + center, ConvexHull(p).simplices))
+def sphere(radius, center):
+    """A small UV sphere as loading it gives it back (clean_mesh's normals)."""
+    return clean_mesh(uv_sphere(radius, rings=8, segments=16, center=center))
 
 
 def landmarks3d(n=12):

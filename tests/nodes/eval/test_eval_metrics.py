@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hairgraph.nodes.types import Mesh, Strands
+from hairgraph.nodes.types import Strands
 from hairgraph.nodes.eval import DEFAULT_THRESHOLDS, sample_strands, strand_metrics
+
+from meshes import uv_sphere
 
 
 def lines(n_x: int = 6, n_z: int = 5, length: float = 60.0, spacing: float = 10.0, shift=(0.0, 0.0, 0.0),
@@ -124,20 +126,12 @@ def test_angle_thresholds_separate_tilted_strands():
     assert p[2] == 1.0 and p[3] == 1.0  # 40 and 90 deg accept all (within 4 mm)
 
 
-def _sphere(radius: float, centre, n: int = 24) -> Mesh:
-    th, ph = np.meshgrid(np.linspace(0, np.pi, n), np.linspace(0, 2 * np.pi, 2 * n, endpoint=False), indexing="ij")
-    v = np.c_[np.sin(th).ravel() * np.cos(ph).ravel(), np.cos(th).ravel(), np.sin(th).ravel() * np.sin(ph).ravel()]
-    idx = np.arange(n * 2 * n).reshape(n, 2 * n)
-    a, b = idx[:-1], np.roll(idx, -1, axis=1)[:-1]
-    c, d = idx[1:], np.roll(idx, -1, axis=1)[1:]
-    f = np.concatenate([np.c_[a.ravel(), b.ravel(), c.ravel()], np.c_[b.ravel(), d.ravel(), c.ravel()]])
-    return Mesh(v * radius + np.asarray(centre), f.astype(np.int32), v)
-
-
 def test_region_metrics_with_head_and_shell():
     truth = lines()
-    head = _sphere(20.0, (25.0, 40.0, 20.0))  # inside the block of strands: some points in it
-    shell = _sphere(45.0, (25.0, 70.0, 20.0))  # clips the strands' ends: some points outside it
+    # the head lies inside the block of strands (some points in it), the shell clips the strands' ends
+    # (some points outside it)
+    head = uv_sphere(20.0, rings=23, segments=48, center=(25.0, 40.0, 20.0))
+    shell = uv_sphere(45.0, rings=23, segments=48, center=(25.0, 70.0, 20.0))
     m = strand_metrics(truth, truth, head=head, shell=shell)
     ps = sample_strands(truth, 1.0).positions
     in_head = np.linalg.norm(ps - [25, 40, 20], axis=1) < 20
@@ -216,7 +210,7 @@ def test_inside_solid_agrees_with_the_exact_test():
     from hairgraph.nodes.voxels import inside_mesh
 
     rng = np.random.default_rng(2)
-    head = _sphere(30.0, (0, 0, 0), n=32)
+    head = uv_sphere(30.0, rings=31, segments=64)
     pts = rng.uniform(-45, 45, (20000, 3))
     region = hair_region_grid(pts, edge=2.0, head=head)
     fast = inside_solid(head, region.head, region, pts)

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from hairgraph.nodes.camera import look_at
-from hairgraph.nodes.mesh import mesh_from_arrays
 from hairgraph.nodes.types import (VOXEL_HAIR, VOXEL_HEAD, VOXEL_SCALP, VOXEL_SURFACE, Capture, Image, View,
                                    VoxelGrid)
+
+from meshes import uv_sphere
 
 R_HEAD, R_SHELL, Y_CUT = 30.0, 45.0, -10.0
 
@@ -19,30 +20,6 @@ def meridian_flow(points):
     r = points / np.linalg.norm(points, axis=-1, keepdims=True)
     w = -np.array([0, 1.0, 0]) + r[..., 1:2] * r
     return w / np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), 1e-12)
-
-
-def uv_sphere(radius, rings=96, segments=192):
-    theta = np.linspace(0, np.pi, rings + 1)[1:-1]
-    phi = np.linspace(0, 2 * np.pi, segments, endpoint=False)
-    t, p = np.meshgrid(theta, phi, indexing="ij")
-    v = np.stack([np.sin(t) * np.cos(p), np.cos(t), -np.sin(t) * np.sin(p)], axis=-1).reshape(-1, 3)
-    v = np.vstack([[0, 1, 0], v, [0, -1, 0]]) * radius
-    faces = []
-    ring = lambda i, j: 1 + i * segments + (j % segments)  # noqa: E731
-    for j in range(segments):
-        faces.append((0, ring(0, j), ring(0, j + 1)))
-        faces.append((len(v) - 1, ring(rings - 2, j + 1), ring(rings - 2, j)))
-    for i in range(rings - 2):
-        for j in range(segments):
-            a, b, c, d = ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1)
-            faces += [(a, c, b), (b, c, d)]
-    faces = np.array(faces)
-    # wind outward
-    tri = v[faces]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    flip = (n * tri.mean(axis=1)).sum(axis=1) < 0
-    faces[flip] = faces[flip][:, ::-1]
-    return mesh_from_arrays(v, faces)
 
 
 def five_cameras(size=480, distance=700.0, focal=2400.0):
@@ -90,7 +67,7 @@ def sphere_grid(r_head=R_HEAD, r_shell=R_SHELL, edge=1.0, y_cut=Y_CUT):
 
 @pytest.fixture(scope="session")
 def spheres():
-    shell = uv_sphere(R_SHELL)
+    shell = uv_sphere(R_SHELL, rings=96, segments=192)
     head = uv_sphere(R_HEAD, rings=48, segments=96)
     cams = five_cameras()
     return types.SimpleNamespace(shell=shell, head=head, cameras=cams, capture=sphere_capture(shell, head, cams),

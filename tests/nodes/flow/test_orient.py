@@ -7,33 +7,13 @@ import pytest
 from hairgraph import NodeError
 from hairgraph.nodes.camera import look_at
 from hairgraph.nodes.flow._orient import densify_polyline, orient_strokes, parting_in_views
-from hairgraph.nodes.mesh import mesh_from_arrays
 from hairgraph.nodes.types import Capture, Image, Strokes2D, View
+
+from meshes import uv_sphere
 
 RADIUS = 45.0
 SIZE = 480
 PARTING = np.array([[240.0, 170.0], [236.0, 230.0], [240.0, 300.0]])
-
-
-def sphere(radius, rings=64, segments=128):
-    t = np.linspace(0, np.pi, rings + 1)[1:-1]
-    p = np.linspace(0, 2 * np.pi, segments, endpoint=False)
-    tt, pp = np.meshgrid(t, p, indexing="ij")
-    v = np.stack([np.sin(tt) * np.cos(pp), np.cos(tt), np.sin(tt) * np.sin(pp)], axis=-1).reshape(-1, 3)
-    v = np.vstack([[0, 1, 0], v, [0, -1, 0]]) * radius
-    ring = lambda i, j: 1 + i * segments + (j % segments)  # noqa: E731
-    f = [(0, ring(0, j), ring(0, j + 1)) for j in range(segments)]
-    f += [(len(v) - 1, ring(rings - 2, j + 1), ring(rings - 2, j)) for j in range(segments)]
-    for i in range(rings - 2):
-        for j in range(segments):
-            a, b, c, d = ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1)
-            f += [(a, c, b), (b, c, d)]
-    f = np.array(f)
-    tri = v[f]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    flip = (n * tri.mean(axis=1)).sum(axis=1) < 0
-    f[flip] = f[flip][:, ::-1]
-    return mesh_from_arrays(v, f)
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +24,7 @@ def scene():
         up = (0, 0, -1) if name == "top" else (0, 1, 0)
         cam = look_at(eye, (0, 0, 0), up, focal_px=2400.0, width=SIZE, height=SIZE)
         views.append(View(name, Image(np.zeros((SIZE, SIZE, 1), np.float32)), cam))
-    shell = sphere(RADIUS)
+    shell = uv_sphere(RADIUS, rings=64, segments=128)
     cap = Capture(tuple(views), shell, shell, None, np.zeros((0, 3)), "top", PARTING)
     return cap, shell
 

@@ -5,6 +5,8 @@ from scipy.spatial import ConvexHull
 
 from hairgraph.nodes.mesh import boundary_loops, clean, clean_mesh, load, mesh_from_arrays, write_mesh
 
+from meshes import icosphere
+
 
 def _sphere(n=400, radius=50.0, center=(0.0, 0.0, 0.0)):
     """A closed triangulated sphere whose faces are wound arbitrarily (hull simplices)."""
@@ -105,11 +107,8 @@ def test_cgal_head_is_repaired_outward(cgal_head_off, tmp_path):
 
 def test_large_scrambled_mesh_is_oriented():
     """More faces than 2**31 squared-index keys allow in int32 (a past overflow)."""
-    import pymeshlab
-
-    ms = pymeshlab.MeshSet()
-    ms.create_sphere(radius=100.0, subdiv=6)
-    v, f = ms.current_mesh().vertex_matrix(), ms.current_mesh().face_matrix().copy()
+    ball = icosphere(100.0, 6)
+    v, f = ball.vertices, ball.faces.copy()
     assert len(f) > 46341
     flip = np.random.default_rng(3).random(len(f)) < 0.5
     f[flip] = f[flip][:, ::-1]

@@ -8,23 +8,9 @@ from hairgraph.nodes._imageio import read_pixels
 from hairgraph.nodes.camera import look_at
 from hairgraph.nodes.render import contact_sheet, render_strands
 from hairgraph.nodes.render import strands as render_node
-from hairgraph.nodes.types import Capture, Image, Mesh, Strands, View
+from hairgraph.nodes.types import Capture, Image, Strands, View
 
-
-def sphere(radius=40.0, n_lon=32, n_lat=16):
-    theta = np.linspace(0, np.pi, n_lat + 1)[1:-1]
-    phi = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
-    T, P = np.meshgrid(theta, phi, indexing="ij")
-    ring = np.c_[(np.sin(T) * np.cos(P)).ravel(), np.cos(T).ravel(), (np.sin(T) * np.sin(P)).ravel()]
-    unit = np.vstack([[0, 1, 0], ring, [0, -1, 0]])
-    faces = [[0, 1 + (j + 1) % n_lon, 1 + j] for j in range(n_lon)]
-    for i in range(n_lat - 2):
-        for j in range(n_lon):
-            a, b = 1 + i * n_lon + j, 1 + i * n_lon + (j + 1) % n_lon
-            faces += [[a, b, b + n_lon], [a, b + n_lon, a + n_lon]]
-    base = 1 + (n_lat - 2) * n_lon
-    faces += [[base + j, base + (j + 1) % n_lon, len(unit) - 1] for j in range(n_lon)]
-    return Mesh(unit * radius, np.array(faces, np.int32), unit)
+from meshes import uv_sphere
 
 
 def groom(n=150, points=12):
@@ -40,7 +26,7 @@ def groom(n=150, points=12):
 
 @pytest.fixture(scope="module")
 def capture():
-    head = sphere()
+    head = uv_sphere(40.0, rings=16, segments=32)
     views = []
     for name, eye in (("front", (0, 0, 300)), ("left", (300, 0, 0)), ("top", (0, 300, 1))):
         cam = look_at(eye, (0, 0, 0), (0, 1, 0) if name != "top" else (0, 0, -1), focal_px=200, width=96,

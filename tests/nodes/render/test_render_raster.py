@@ -4,21 +4,7 @@ import pytest
 from hairgraph.nodes.render import rasterize_mesh
 from hairgraph.nodes.types import Camera, Mesh
 
-
-def uv_sphere(radius, n_lon=64, n_lat=32, center=(0.0, 0.0, 0.0)):
-    theta = np.linspace(0, np.pi, n_lat + 1)[1:-1]
-    phi = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
-    T, P = np.meshgrid(theta, phi, indexing="ij")
-    ring = np.c_[(np.sin(T) * np.cos(P)).ravel(), np.cos(T).ravel(), (np.sin(T) * np.sin(P)).ravel()]
-    unit = np.vstack([[0, 1, 0], ring, [0, -1, 0]])
-    faces = [[0, 1 + (j + 1) % n_lon, 1 + j] for j in range(n_lon)]
-    for i in range(n_lat - 2):
-        for j in range(n_lon):
-            a, b = 1 + i * n_lon + j, 1 + i * n_lon + (j + 1) % n_lon
-            faces += [[a, b, b + n_lon], [a, b + n_lon, a + n_lon]]
-    base = 1 + (n_lat - 2) * n_lon
-    faces += [[base + j, base + (j + 1) % n_lon, len(unit) - 1] for j in range(n_lon)]
-    return Mesh(unit * radius + np.asarray(center), np.array(faces, np.int32), unit)
+from meshes import uv_sphere
 
 
 def camera(width=320, height=240, focal=400.0, R=np.eye(3), t=(0.0, 0.0, 400.0), dist=()):
@@ -45,7 +31,7 @@ def ray_sphere(cam, radius, center):
 @pytest.mark.parametrize("dist", [(), (-0.08, 0.02, 0.001, -0.001)])
 def test_sphere_depth_and_position_match_ray_intersection(dist):
     radius, center = 80.0, np.array([10.0, -5.0, 0.0])
-    mesh = uv_sphere(radius, 192, 96, center)
+    mesh = uv_sphere(radius, rings=96, segments=192, center=center)
     # look from an oblique direction so the test does not rely on axis alignment
     a = np.deg2rad(25)
     R = np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]])
@@ -76,8 +62,8 @@ def test_sphere_depth_and_position_match_ray_intersection(dist):
 
 def test_nearest_surface_wins_and_background():
     # the camera sits at world z = -400 looking toward +z
-    far = uv_sphere(50.0, 32, 16, (0, 0, 100))
-    near = uv_sphere(20.0, 32, 16, (0, 0, -100))
+    far = uv_sphere(50.0, rings=16, segments=32, center=(0, 0, 100))
+    near = uv_sphere(20.0, rings=16, segments=32, center=(0, 0, -100))
     both = Mesh(np.vstack([far.vertices, near.vertices]),
                 np.vstack([far.faces, near.faces + len(far.vertices)]).astype(np.int32),
                 np.vstack([far.normals, near.normals]))

@@ -5,7 +5,9 @@ from hairgraph.nodes import _opencl
 from hairgraph.nodes.camera import look_at
 from hairgraph.nodes.render import _strands as S
 from hairgraph.nodes.render import render_strands
-from hairgraph.nodes.types import Mesh, Strands
+from hairgraph.nodes.types import Strands
+
+from meshes import uv_sphere
 
 needs_opencl = pytest.mark.skipif(not _opencl.available(), reason="no OpenCL device")
 
@@ -14,20 +16,9 @@ FLAT = dict(lights=((0.0, -1.0, 0.0, 0.0),), ambient=1.0, shadow_density=0.0, co
             hair_color=(1.0, 1.0, 1.0), background=(0.0, 0.0, 0.0), tip_width=1.0)
 
 
-def sphere(radius=40.0, n_lon=48, n_lat=24, center=(0.0, 0.0, 0.0)):
-    theta = np.linspace(0, np.pi, n_lat + 1)[1:-1]
-    phi = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
-    T, P = np.meshgrid(theta, phi, indexing="ij")
-    ring = np.c_[(np.sin(T) * np.cos(P)).ravel(), np.cos(T).ravel(), (np.sin(T) * np.sin(P)).ravel()]
-    unit = np.vstack([[0, 1, 0], ring, [0, -1, 0]])
-    faces = [[0, 1 + (j + 1) % n_lon, 1 + j] for j in range(n_lon)]
-    for i in range(n_lat - 2):
-        for j in range(n_lon):
-            a, b = 1 + i * n_lon + j, 1 + i * n_lon + (j + 1) % n_lon
-            faces += [[a, b, b + n_lon], [a, b + n_lon, a + n_lon]]
-    base = 1 + (n_lat - 2) * n_lon
-    faces += [[base + j, base + (j + 1) % n_lon, len(unit) - 1] for j in range(n_lon)]
-    return Mesh(unit * radius + np.asarray(center), np.array(faces, np.int32), unit)
+def sphere():
+    """The head the strands fall on: a 40 mm UV sphere."""
+    return uv_sphere(40.0, rings=24, segments=48)
 
 
 def strands_of(polylines):
@@ -156,7 +147,7 @@ def test_straight_strand_lands_where_the_camera_projects_it(dist):
 
 
 def test_head_occludes_strands_behind_it():
-    head = sphere(40.0)
+    head = sphere()
     cam = camera()
     behind = line((-120.0, 5.0, -60.0), (120.0, 5.0, -60.0), 40)  # passes behind the sphere
     front = line((-70.0, -15.0, 60.0), (70.0, -15.0, 60.0), 40)  # passes in front of it

@@ -1,7 +1,6 @@
 """scalp.region: the follicle region from a loop on (or a few mm off) the head."""
 
 import numpy as np
-import pymeshlab
 import pytest
 
 from hairgraph import NodeError
@@ -9,12 +8,7 @@ from hairgraph.nodes.mesh import load_mesh, mesh_from_arrays
 from hairgraph.nodes.scalp import closest_points, enclosed_faces, region
 from hairgraph.nodes.types import Polyline3D
 
-
-def sphere(radius, subdiv):
-    ms = pymeshlab.MeshSet()
-    ms.create_sphere(radius=radius, subdiv=subdiv)
-    m = ms.current_mesh()
-    return mesh_from_arrays(m.vertex_matrix(), m.face_matrix())
+from meshes import icosphere
 
 
 def areas(mesh):
@@ -33,7 +27,7 @@ def latitude_loop(radius, lat_deg, offset, n=180, tilt_deg=0.0, seed=0):
 
 @pytest.fixture(scope="module")
 def ball():
-    return sphere(100.0, 5)  # edges of about 4 mm
+    return icosphere(100.0, 5)  # edges of about 4 mm
 
 
 @pytest.mark.parametrize("offset", [4.0, -3.0, 0.0])

@@ -9,6 +9,8 @@ from hairgraph.nodes.shell import from_traces, reconstruct_shell
 from hairgraph.nodes.shell._reference import ellipsoid_cap, surface_distances
 from hairgraph.nodes.types import Capture
 
+from meshes import icosphere
+
 
 @pytest.fixture(scope="module")
 def cap():
@@ -67,12 +69,7 @@ def capture_with(head, shell=None, traces=None):
 
 
 def small_head():
-    import pymeshlab
-
-    ms = pymeshlab.MeshSet()
-    ms.create_sphere(radius=70.0, subdiv=3)
-    m = ms.current_mesh()
-    return mesh_from_arrays(m.vertex_matrix() + [0.0, 0.0, 5.0], m.face_matrix())
+    return icosphere(70.0, 3, (0.0, 0.0, 5.0))
 
 
 def test_node_rebuilds_from_the_capture_traces(cap):

@@ -1,7 +1,6 @@
 """voxels.hair_region: voxel counts against analytic volumes, labels, normals, a real head."""
 
 import numpy as np
-import pymeshlab
 import pytest
 
 from hairgraph import NodeError
@@ -9,12 +8,7 @@ from hairgraph.nodes.mesh import load_mesh, mesh_from_arrays
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, VOXEL_SCALP, VOXEL_SURFACE, SurfaceRegion
 from hairgraph.nodes.voxels import hair_region, head_center, inside_mesh
 
-
-def sphere(radius, subdiv=5, center=(0.0, 0.0, 0.0)):
-    ms = pymeshlab.MeshSet()
-    ms.create_sphere(radius=radius, subdiv=subdiv)
-    m = ms.current_mesh()
-    return mesh_from_arrays(m.vertex_matrix() + np.asarray(center), m.face_matrix())
+from meshes import icosphere
 
 
 def box(lo, hi):
@@ -35,7 +29,7 @@ def count(grid, bit):
 
 def test_spherical_shell_volume_within_one_percent():
     r_head, r_shell = 40.0, 60.0
-    grid = hair_region(sphere(r_head, 6), sphere(r_shell, 6), edge=1.0)
+    grid = hair_region(icosphere(r_head, 6), icosphere(r_shell, 6), edge=1.0)
     exact = 4 / 3 * np.pi * (r_shell ** 3 - r_head ** 3)
     assert count(grid, VOXEL_HAIR) * grid.edge ** 3 == pytest.approx(exact, rel=0.01)
     assert count(grid, VOXEL_HEAD) * grid.edge ** 3 == pytest.approx(4 / 3 * np.pi * r_head ** 3, rel=0.01)
@@ -68,7 +62,7 @@ def test_box_labels_are_exact():
 
 
 def test_center_normals_point_away_from_the_head_centre():
-    grid = hair_region(sphere(30, 5, (5, 10, -3)), sphere(45, 5, (5, 10, -3)), edge=1.5)
+    grid = hair_region(icosphere(30, 5, (5, 10, -3)), icosphere(45, 5, (5, 10, -3)), edge=1.5)
     assert np.allclose(grid.center, (5, 10, -3), atol=0.5)
     hair = (grid.labels & VOXEL_HAIR) != 0
     n = grid.normals[hair]
@@ -82,7 +76,7 @@ def test_center_normals_point_away_from_the_head_centre():
 def test_distance_normals_point_away_from_the_nearest_head_surface():
     # an off-centre head in a big shell: centre normals and distance normals differ
     head = box((-20, -20, -20), (20, 20, 20))
-    grid = hair_region(head, sphere(60, 5), edge=1.0, normals="distance")
+    grid = hair_region(head, icosphere(60, 5), edge=1.0, normals="distance")
     c = centers(grid)
     hair = (grid.labels & VOXEL_HAIR) != 0
     # voxels straight above the top face: the nearest head point is below them
@@ -94,10 +88,10 @@ def test_distance_normals_point_away_from_the_nearest_head_surface():
 
 
 def test_scalp_region_restricts_the_scalp_bit():
-    head = sphere(40, 5)
+    head = icosphere(40, 5)
     top = head.vertices[head.faces].mean(axis=1)[:, 1] > 10
-    everything = hair_region(head, sphere(55, 5), edge=1.0)
-    restricted = hair_region(head, sphere(55, 5), SurfaceRegion(head, top), edge=1.0)
+    everything = hair_region(head, icosphere(55, 5), edge=1.0)
+    restricted = hair_region(head, icosphere(55, 5), SurfaceRegion(head, top), edge=1.0)
     c = centers(restricted)
     scalp = (restricted.labels & VOXEL_SCALP) != 0
     assert 0 < scalp.sum() < count(everything, VOXEL_SCALP)
@@ -105,14 +99,14 @@ def test_scalp_region_restricts_the_scalp_bit():
     # the other bits do not change
     assert np.array_equal(restricted.labels & ~np.uint8(VOXEL_SCALP), everything.labels & ~np.uint8(VOXEL_SCALP))
     with pytest.raises(NodeError, match="scalp"):
-        hair_region(head, sphere(55, 5), SurfaceRegion(head, top[:-1]), edge=1.0)
+        hair_region(head, icosphere(55, 5), SurfaceRegion(head, top[:-1]), edge=1.0)
 
 
 def test_bad_inputs_are_clear_errors():
     with pytest.raises(NodeError, match="outside the head"):
-        hair_region(sphere(50, 3), sphere(40, 3), edge=2.0)  # shell inside the head
+        hair_region(icosphere(50, 3), icosphere(40, 3), edge=2.0)  # shell inside the head
     with pytest.raises(NodeError, match="no faces"):
-        hair_region(mesh_from_arrays(np.zeros((0, 3)), np.zeros((0, 3), int)), sphere(40, 3))
+        hair_region(mesh_from_arrays(np.zeros((0, 3)), np.zeros((0, 3), int)), icosphere(40, 3))
 
 
 @pytest.fixture(scope="module")

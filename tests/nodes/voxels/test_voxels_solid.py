@@ -1,18 +1,12 @@
 """Inside tests: voxelize_solid and inside_mesh against analytic solids."""
 
 import numpy as np
-import pymeshlab
 import pytest
 
 from hairgraph.nodes.mesh import mesh_from_arrays
 from hairgraph.nodes.voxels import capped_triangles, inside_mesh, voxelize_solid
 
-
-def sphere(radius, subdiv=5, center=(0.0, 0.0, 0.0)):
-    ms = pymeshlab.MeshSet()
-    ms.create_sphere(radius=radius, subdiv=subdiv)
-    m = ms.current_mesh()
-    return mesh_from_arrays(m.vertex_matrix() + np.asarray(center), m.face_matrix())
+from meshes import icosphere
 
 
 def box(lo, hi):
@@ -40,7 +34,7 @@ def test_box_is_voxelised_exactly():
 
 def test_sphere_volume_and_voxels_match_the_analytic_ball():
     r = 60.0
-    m = sphere(r, 6)
+    m = icosphere(r, 6)
     origin, edge, shape = (-64.0, -64.0, -64.0), 1.0, (129, 129, 129)
     solid = voxelize_solid(m, origin, edge, shape)
     assert solid.sum() * edge ** 3 == pytest.approx(4 / 3 * np.pi * r ** 3, rel=0.005)
@@ -61,7 +55,7 @@ def test_vertices_on_voxel_centres_do_not_break_parity():
 
 
 def test_open_mesh_is_capped_and_winding_does_not_matter():
-    m = sphere(50, 5)
+    m = icosphere(50, 5)
     keep = m.vertices[m.faces].mean(axis=1)[:, 1] > -20  # cut the bottom off: an open bowl
     opened = mesh_from_arrays(m.vertices, m.faces[keep])
     inward = mesh_from_arrays(m.vertices, m.faces[keep][:, ::-1])
@@ -83,7 +77,7 @@ def test_open_mesh_is_capped_and_winding_does_not_matter():
 
 
 def test_unwelded_triangles_are_not_taken_for_holes():
-    m = sphere(30, 4)
+    m = icosphere(30, 4)
     soup = m.vertices[m.faces].reshape(-1, 3)
     split = mesh_from_arrays(soup, np.arange(len(soup)).reshape(-1, 3))
     assert len(capped_triangles(split)) == len(m.faces)
@@ -93,7 +87,7 @@ def test_unwelded_triangles_are_not_taken_for_holes():
 
 def test_inside_mesh_matches_the_ball_and_the_voxeliser():
     r = 40.0
-    m = sphere(r, 5)
+    m = icosphere(r, 5)
     pts = np.random.default_rng(3).uniform(-50, 50, (20000, 3))
     d = np.linalg.norm(pts, axis=1)
     far = np.abs(d - r) > 0.5
