@@ -24,6 +24,13 @@ def _padded_flat(shape: tuple[int, int, int]) -> tuple[tuple[int, int, int], np.
     return ps, flat
 
 
+def _unpad(flat: np.ndarray, ps: tuple[int, int, int], shape: tuple[int, int, int]) -> np.ndarray:
+    """Flat indices in the grid of flat indices of interior voxels of the padded grid."""
+    i, rest = np.divmod(flat, ps[1] * ps[2])
+    j, k = np.divmod(rest, ps[2])
+    return ((i - 1) * shape[1] + (j - 1)) * shape[2] + (k - 1)
+
+
 def _pad_index(idx: np.ndarray, ps: tuple[int, int, int]) -> np.ndarray:
     return ((idx[:, 0] + 1) * ps[1] + (idx[:, 1] + 1)) * ps[2] + (idx[:, 2] + 1)
 
@@ -202,17 +209,19 @@ def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
     defined = np.asarray(field.defined, bool) & hair
     if not defined.any():
         raise NodeError("the flow field has no defined hair voxel to propagate from", input="field")
+    # masks padded by one voxel, so neighbour lookups need no bounds checks; the (large)
+    # vector and normal arrays stay unpadded, indexed through _unpad
     ps, offs = _padded_flat(grid.shape)
     hair_p = np.pad(hair, 1).reshape(-1)
     def_p = np.pad(defined, 1).reshape(-1)
-    vec_p = np.pad(np.asarray(field.vectors, np.float32), ((1, 1), (1, 1), (1, 1), (0, 0))).reshape(-1, 3)
-    nrm_p = np.pad(np.asarray(grid.normals, np.float32), ((1, 1), (1, 1), (1, 1), (0, 0))).reshape(-1, 3)
+    vec = np.array(field.vectors, np.float32).reshape(-1, 3)  # a copy: filled in place
+    nrm = np.asarray(grid.normals, np.float32).reshape(-1, 3)
     front = np.flatnonzero(def_p)
     total_hair = int(hair.sum())
     six = np.array([ps[1] * ps[2], -ps[1] * ps[2], ps[2], -ps[2], 1, -1])
     stride = np.array([ps[1] * ps[2], ps[2], 1])
     unit = _UNIT.T.astype(np.float32)
-    mark = np.full(len(def_p), -1, np.int64)  # dedupes candidates without sorting
+    mark = np.full(len(def_p), -1, np.int32)  # dedupes candidates without sorting
     shells = 0
     while len(front):
         # the next shell inward: empty hair voxels face-adjacent to the last one
@@ -222,7 +231,7 @@ def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
             break
         mark[near] = np.arange(len(near))
         cand = near[mark[near] == np.arange(len(near))]
-        n = nrm_p[cand]
+        n = nrm[_unpad(cand, ps, grid.shape)]
         # the voxel one step along the outward normal, when an outer shell filled it
         src = cand + np.rint(n).astype(np.int64) @ stride
         ok = def_p[src] & (src != cand)
@@ -231,13 +240,13 @@ def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
             nb = cand[rest, None] + offs[None, :]
             score = np.where(def_p[nb], n[rest] @ unit, -np.inf)
             src[rest] = nb[np.arange(len(rest)), np.argmax(score, axis=1)]
-        vec_p[cand] = vec_p[src]
+        vec[_unpad(cand, ps, grid.shape)] = vec[_unpad(src, ps, grid.shape)]
         def_p[cand] = True  # all at once: a shell copies only from the shells outside it
         front = cand
         shells += 1
         ctx.progress(shells, None, f"shell {shells} inward")
     defined = def_p.reshape(ps)[1:-1, 1:-1, 1:-1] & hair
-    vectors = vec_p.reshape(ps + (3,))[1:-1, 1:-1, 1:-1].copy()
+    vectors = vec.reshape(grid.shape + (3,))
     reached = defined.sum()
     if reached < total_hair:
         _, near = ndimage.distance_transform_edt(~defined, return_indices=True)
@@ -248,4 +257,4 @@ def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
     vectors[~hair] = 0.0
     ctx.log.info("inward propagation: %d shells; %d hair voxels, %.2f%% reached by shells, %.2f%% by nearest",
                  shells, total_hair, 100 * reached / max(total_hair, 1), 100 * (1 - reached / max(total_hair, 1)))
-    return FlowField(grid=grid, vectors=vectors.astype(np.float32), defined=hair.copy())
+    return FlowField(grid=grid, vectors=vectors, defined=hair.copy())
