@@ -135,13 +135,12 @@ def host_is_device(queue) -> bool:
     return bool(queue.device.type & cl.device_type.CPU)
 
 
-def shared_buffer(queue, array, *, writable: bool = False, initialised: bool = True):
+def shared_buffer(queue, array, *, writable: bool = False):
     """A device buffer over ``array`` (C-contiguous, non-empty): on a CPU device (PoCL) the
     array's own memory, with no copy in either direction, so large grids and outputs cost no
-    transfer and no second allocation; on other devices a copy of ``array`` (or, when not
-    ``initialised``, an output buffer of its size). Kernels may write into it when
-    ``writable``; :func:`read_back` then makes the results visible in ``array``. The array
-    must outlive the buffer and must not change while kernels use it."""
+    transfer and no second allocation; on other devices a copy of ``array``. Kernels may
+    write into it when ``writable``; :func:`read_back` then makes the results visible in
+    ``array``. The array must outlive the buffer and must not change while kernels use it."""
     import numpy as np
     import pyopencl as cl
 
@@ -151,8 +150,6 @@ def shared_buffer(queue, array, *, writable: bool = False, initialised: bool = T
     access = mf.READ_WRITE if writable else mf.READ_ONLY
     if host_is_device(queue):
         return cl.Buffer(queue.context, access | mf.USE_HOST_PTR, hostbuf=array)
-    if not initialised:
-        return cl.Buffer(queue.context, access, array.nbytes)
     return cl.Buffer(queue.context, access | mf.COPY_HOST_PTR, hostbuf=array)
 
 

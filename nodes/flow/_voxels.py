@@ -231,7 +231,8 @@ def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
             break
         mark[near] = np.arange(len(near))
         cand = near[mark[near] == np.arange(len(near))]
-        n = nrm[_unpad(cand, ps, grid.shape)]
+        cand_u = _unpad(cand, ps, grid.shape)
+        n = nrm[cand_u]
         # the voxel one step along the outward normal, when an outer shell filled it
         src = cand + np.rint(n).astype(np.int64) @ stride
         ok = def_p[src] & (src != cand)
@@ -240,7 +241,7 @@ def propagate_inward(field: FlowField, *, ctx: Context) -> FlowField:
             nb = cand[rest, None] + offs[None, :]
             score = np.where(def_p[nb], n[rest] @ unit, -np.inf)
             src[rest] = nb[np.arange(len(rest)), np.argmax(score, axis=1)]
-        vec[_unpad(cand, ps, grid.shape)] = vec[_unpad(src, ps, grid.shape)]
+        vec[cand_u] = vec[_unpad(src, ps, grid.shape)]
         def_p[cand] = True  # all at once: a shell copies only from the shells outside it
         front = cand
         shells += 1

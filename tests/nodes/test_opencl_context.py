@@ -55,7 +55,7 @@ def test_shared_buffers_carry_kernel_results_back():
     a = np.arange(1000, dtype=np.float32)
     b = np.zeros(2000, np.float32)
     a_buf = _opencl.shared_buffer(q, a)
-    b_buf = _opencl.shared_buffer(q, b, writable=True, initialised=False)
+    b_buf = _opencl.shared_buffer(q, b, writable=True)
     prog.twice(q, (1000,), None, a_buf, b_buf)
     head = b[:1000]
     _opencl.read_back(q, b_buf, head)
