@@ -380,7 +380,7 @@ class Graph:
         from ._plugins import load_plugins, plugins_loaded
 
         wanted = {inst.type for inst in self.nodes.values()} | {gi.type for gi in self.inputs.values()}
-        if not plugins_loaded() and not wanted <= (set(nodes_spec) | set(types) | set(SCALAR_INPUT_TYPES)):
+        if not plugins_loaded() and not wanted <= {*nodes_spec, *types, *SCALAR_INPUT_TYPES, *_JSON_PORT_TYPES}:
             load_plugins()  # a type the graph names may come from an installed node library
             nodes_spec, types = registered_nodes(), registered_types()
 
