@@ -1,11 +1,13 @@
-"""Accuracy of the paper's pipeline (graphs/seed.json) on a fixed suite of synthetic captures.
+"""Accuracy of a reconstruction graph (default graphs/seed.json) on a fixed suite of synthetic captures.
 
-    python benchmarks/accuracy.py [--strands 23000] [--paper-size] [--cases straight-centre,...]
-                                  [--out DIR] [--json FILE] [--report] [--input NAME=VALUE ...]
+    python benchmarks/accuracy.py [--graph graphs/seed.json] [--strands 23000] [--paper-size]
+                                  [--cases straight-centre,...] [--out DIR] [--json FILE] [--report]
+                                  [--input NAME=VALUE ...]
 
 For each case a synthetic head and ground-truth groom are made (``synthetic.head``,
 ``synthetic.groom``), photographed into a capture folder (``synthetic.capture``), and the
-seed graph reconstructs strands from that folder alone; ``strand_metrics`` then compares
+graph (``--graph``: any graph with a ``capture`` and a ``strands`` input and a ``strands``
+output, e.g. graphs/reconstruct.json) reconstructs strands from that folder alone; ``strand_metrics`` then compares
 them with the ground truth (contracts.md, "Strand accuracy metrics"), with the capture's
 head and shell for the region metrics. Both stages run through the engine, so a rerun
 reuses the cache. Prints one table row per case (markdown, for the README) and each case's
@@ -58,7 +60,7 @@ def synthetic_graph(head_params: dict, groom_params: dict, *, strands: int, widt
 
 
 def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out: pathlib.Path,
-             report: bool, log, seed_inputs: dict | None = None) -> dict:
+             report: bool, log, seed_inputs: dict | None = None, graph: pathlib.Path = SEED_GRAPH) -> dict:
     from hairgraph.nodes.capture import load_capture
     from hairgraph.nodes.eval import report_files, strand_metrics
 
@@ -69,7 +71,7 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
                                               height=height, seed=seed), out_dir=case_dir)
     truth = synth.outputs["truth"]
     t1 = time.perf_counter()
-    recon = hairgraph.execute(SEED_GRAPH, inputs={**(seed_inputs or {}), "capture": str(case_dir / "capture"),
+    recon = hairgraph.execute(graph, inputs={**(seed_inputs or {}), "capture": str(case_dir / "capture"),
                                                      "strands": strands},
                               out_dir=case_dir / "reconstruction", outputs=["strands", "groom"],
                               inputs_from_text=True)  # --input values are text, as on the command line
@@ -80,6 +82,7 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
     metrics = strand_metrics(pred, truth, head=capture.head, shell=capture.shell, details=details)
     t3 = time.perf_counter()
     metrics["case"] = {"name": name, "head": head_params, "groom": groom_params, "strands": strands,
+                       "graph": str(graph.relative_to(ROOT) if graph.is_relative_to(ROOT) else graph),
                        "seed_graph_inputs": dict(seed_inputs or {}),
                        "photo_size": [width, height], "seed": seed,
                        "seconds": {"synthetic": t1 - t0, "reconstruction": t2 - t1, "metrics": t3 - t2}}
@@ -94,6 +97,8 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--graph", default=str(SEED_GRAPH),
+                    help="the reconstruction graph (default graphs/seed.json; e.g. graphs/reconstruct.json)")
     ap.add_argument("--strands", type=int, default=23_000, help="strands per case (23000, as the paper)")
     ap.add_argument("--paper-size", action="store_true", help="photographs of 2592 x 1944 (default 1296 x 972)")
     ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated subset of {', '.join(CASES)}")
@@ -102,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="write every case's metrics to this JSON file")
     ap.add_argument("--report", action="store_true", help="write each case's HTML report under OUT/CASE/report")
     ap.add_argument("--input", action="append", default=[], metavar="NAME=VALUE",
-                    help="a graph input of graphs/seed.json, e.g. on_exit=pass or max_length=400 (repeatable)")
+                    help="an input of the graph, e.g. on_exit=pass or max_length=400 (repeatable)")
     args = ap.parse_args(argv)
     seed_inputs = {}
     for item in args.input:
@@ -120,18 +125,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: unknown cases {unknown}; known: {list(CASES)}", file=sys.stderr)
         return 2
     width, height = (2592, 1944) if args.paper_size else (1296, 972)
+    graph = pathlib.Path(args.graph).resolve()
+    if not graph.is_file():
+        print(f"error: --graph {args.graph!r} is not a file", file=sys.stderr)
+        return 2
     out = pathlib.Path(args.out)
     results = {}
     for name in names:
         results[name] = run_case(name, strands=args.strands, width=width, height=height, seed=args.seed,
                                  out=out, report=args.report, log=lambda m: print(m, file=sys.stderr),
-                                 seed_inputs=seed_inputs)
+                                 seed_inputs=seed_inputs, graph=graph)
         print(f"\n## {name} (done)\n{metrics_table(results[name])}", file=sys.stderr, flush=True)
         if args.json:  # after every case, so a long suite leaves what it finished
             pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
             pathlib.Path(args.json).write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     given = "".join(f", {k}={v}" for k, v in seed_inputs.items())
-    print(f"\nAccuracy of graphs/seed.json{given}, {args.strands} strands per case, photographs {width} x {height}, "
+    shown = graph.relative_to(ROOT) if graph.is_relative_to(ROOT) else graph
+    print(f"\nAccuracy of {shown}{given}, {args.strands} strands per case, photographs {width} x {height}, "
           f"1 mm segments (F1 signed / unsigned; consistency at 3 mm / 30 deg)\n")
     print(suite_table(results))
     for name, m in results.items():
