@@ -87,7 +87,7 @@ def register_command(subparsers) -> argparse.ArgumentParser:
                     "coverage. PRED and GT: USD files (every BasisCurves prim) or USC-HairSalon .data.")
     p.add_argument("pred", help="predicted strands (.usd/.usda/.usdc/.usdz or .data)")
     p.add_argument("truth", metavar="GT", help="ground-truth strands (.usd/.usda/.usdc/.usdz or .data)")
-    p.add_argument("--json", metavar="FILE", help="write the metrics as JSON (hairgraph.eval/1)")
+    p.add_argument("--json", metavar="FILE", help="write the metrics as JSON (hairgraph.eval/2)")
     p.add_argument("--report", metavar="DIR", help="write the HTML report (figures, renders, metrics.json)")
     p.add_argument("--segment-length", type=_positive, default=1.0, help="resampling segment length, mm (1)")
     p.add_argument("--backend", choices=("auto", "numpy", "opencl"), default="auto",

@@ -27,11 +27,17 @@ import numpy as np
 from ..types import Mesh, Strands, VoxelGrid, VOXEL_HAIR
 
 __all__ = ["DEFAULT_THRESHOLDS", "Samples", "sample_strands", "match_samples", "strand_metrics",
-           "hair_region_grid", "RegionGrid"]
+           "hair_region_grid", "RegionGrid", "METRICS_FORMAT", "DENSITY_SCALES"]
+
+#: Format of :func:`strand_metrics`' dict. /2 adds ``density.scales`` (std / mean at 2 mm and
+#: 6 mm, both sides and their ratio); every /1 key is unchanged.
+METRICS_FORMAT = "hairgraph.eval/2"
 
 #: (distance mm, angle degrees) pairs of contracts.md.
 DEFAULT_THRESHOLDS: tuple[tuple[float, float], ...] = ((2.0, 20.0), (3.0, 30.0), (4.0, 40.0), (4.0, 90.0))
 VARIANTS = ("signed", "unsigned")
+#: Block sizes (voxels) of ``density.scales``: the 2 mm voxel itself and 3^3 voxels (6 mm).
+DENSITY_SCALES: tuple[int, ...] = (1, 3)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -324,6 +330,21 @@ def _density_cv(mask: np.ndarray, point_counts: np.ndarray, block: int) -> float
     return _cv(c[keep] / v[keep])
 
 
+def _density_scale(region: np.ndarray, interior: np.ndarray, pred_counts: np.ndarray,
+                   truth_counts: np.ndarray, voxel_size: float, block: int) -> dict:
+    """One entry of ``density.scales``: std / mean of points per block of block^3 voxels
+    over the hair region and its interior, prediction and truth, and pred / truth."""
+    if block < 1:
+        raise ValueError(f"density block sizes must be at least 1 voxel, got {block}")
+    pred_cv, truth_cv = _density_cv(region, pred_counts, block), _density_cv(region, truth_counts, block)
+    pred_in, truth_in = _density_cv(interior, pred_counts, block), _density_cv(interior, truth_counts, block)
+    return {"voxel_mm": float(voxel_size * block), "block": int(block),
+            "pred_cv": pred_cv, "truth_cv": truth_cv,
+            "ratio": None if pred_cv is None or not truth_cv else pred_cv / truth_cv,
+            "pred_interior_cv": pred_in, "truth_interior_cv": truth_in,
+            "interior_ratio": None if pred_in is None or not truth_in else pred_in / truth_in}
+
+
 def _angles(cos: np.ndarray) -> dict:
     signed = np.degrees(np.arccos(np.clip(cos, -1, 1)))
     unsigned = np.degrees(np.arccos(np.clip(np.abs(cos), 0, 1)))
@@ -337,7 +358,8 @@ def _angles(cos: np.ndarray) -> dict:
 def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0,
                    thresholds: Sequence[tuple[float, float]] = DEFAULT_THRESHOLDS, backend: str = "auto",
                    head: Mesh | None = None, shell: Mesh | None = None, grid: VoxelGrid | None = None,
-                   voxel_size: float = 2.0, density_block: int = 3, surface_depth: float = 5.0,
+                   voxel_size: float = 2.0, density_block: int = 3,
+                   density_scales: Sequence[int] = DENSITY_SCALES, surface_depth: float = 5.0,
                    region_metrics: bool = True, details: dict | None = None) -> dict:
     """Accuracy of predicted strands against ground truth (contracts.md).
 
@@ -359,7 +381,12 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
     voxel_size : float
         Voxel edge (mm) of the region grid used for depth and coverage.
     density_block : int
-        Density is counted on blocks of ``density_block``^3 voxels (6 mm by default).
+        The legacy density keys (``density.pred_cv``, ...) count blocks of
+        ``density_block``^3 voxels (6 mm by default).
+    density_scales : sequence of int
+        Block sizes (in voxels) of ``density.scales``, one entry per size, with
+        ``density_block`` always among them; 1 is the voxel itself (2 mm by default), where
+        clumping shows that coarser blocks average away.
     surface_depth : float
         The "visible surface": hair points at most this deep below the outside (mm).
     region_metrics : bool
@@ -371,10 +398,11 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
     Returns
     -------
     dict
-        JSON-ready: ``format`` ``"hairgraph.eval/1"``; ``thresholds``: one entry per
+        JSON-ready: ``format`` ``"hairgraph.eval/2"``; ``thresholds``: one entry per
         (distance, angle) with ``signed`` and ``unsigned`` precision, recall, f1 and
         consistency; ``pred`` / ``truth`` sizes; and, with ``region_metrics``,
-        ``surface_orientation``, ``density``, ``coverage``, ``inside_head``,
+        ``surface_orientation``, ``density`` (with ``scales``: std / mean per block size,
+        both sides and their ratio), ``coverage``, ``inside_head``,
         ``outside_shell`` (None where the input it needs is missing). Undefined ratios
         (an empty set) are None.
 
@@ -404,7 +432,7 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
                             "consistency_strands": n_cons}
         rows.append(row)
     out = {
-        "format": "hairgraph.eval/1",
+        "format": METRICS_FORMAT,
         "segment_length_mm": float(segment_length),
         "pred": {"strands": len(pred), "points": len(ps)},
         "truth": {"strands": len(truth), "points": len(ts)},
@@ -438,6 +466,8 @@ def strand_metrics(pred: Strands, truth: Strands, *, segment_length: float = 1.0
         "truth_cv": _density_cv(region.region, truth_counts, density_block),
         "pred_interior_cv": _density_cv(interior, pred_counts, density_block),
         "truth_interior_cv": _density_cv(interior, truth_counts, density_block),
+        "scales": [_density_scale(region.region, interior, pred_counts, truth_counts, voxel_size, block)
+                   for block in sorted({int(b) for b in density_scales} | {int(density_block)})],
     }
     n_region = int(region.region.sum())
     out["coverage"] = {

@@ -18,7 +18,7 @@ class EvalOutputs(NamedTuple):
     report: Files
 
 
-@node("eval.strands", version=1)
+@node("eval.strands", version=2)
 def strands(pred: Strands, truth: Strands, head: Mesh | None = None, shell: Mesh | None = None,
             grid: VoxelGrid | None = None, capture: Capture | None = None, *,
             segment_length: Annotated[float, Range(0, None, exclusive_min=True)] = 1.0,
@@ -47,7 +47,8 @@ def strands(pred: Strands, truth: Strands, head: Mesh | None = None, shell: Mesh
     segment_length : float
         Both sets are resampled to this segment length (mm).
     voxel_size : float
-        Voxel edge (mm) of the hair-region grid (depth, coverage; density on 3 x 3 x 3 blocks).
+        Voxel edge (mm) of the hair-region grid (depth, coverage; density per voxel and on
+        3 x 3 x 3 blocks).
     surface_depth : float
         Depth (mm) of the visible surface layer for the orientation error.
     renders : bool
@@ -61,13 +62,14 @@ def strands(pred: Strands, truth: Strands, head: Mesh | None = None, shell: Mesh
     -------
     EvalOutputs
         ``metrics``: the JSON-ready numbers (contracts.md "Strand accuracy metrics", format
-        ``hairgraph.eval/1``); ``report``: ``index.html``, ``metrics.json`` and PNG figures.
+        ``hairgraph.eval/2``); ``report``: ``index.html``, ``metrics.json`` and PNG figures.
 
     Notes
     -----
     Precision / recall at (2 mm, 20°), (3 mm, 30°), (4 mm, 40°), (4 mm, 90°), signed and
     unsigned, and strand consistency (contracts.md); the interior density uniformity the
-    paper claims (§6.3, figure 11) as a coefficient of variation of points per voxel.
+    paper claims (§6.3, figure 11) as a coefficient of variation (std / mean) of points per
+    voxel, per voxel (2 mm) and per 3^3 block (6 mm), prediction and truth.
 
     Examples
     --------

@@ -3,7 +3,7 @@
 ``report_files`` returns relative path -> bytes:
 
 - ``index.html`` — the page: renders, figures, the metrics table;
-- ``metrics.json`` — the numbers (``hairgraph.eval/1``);
+- ``metrics.json`` — the numbers (``hairgraph.eval/2``);
 - ``precision_recall.png`` — precision, recall and F1 per threshold, signed and unsigned;
 - ``density_cross_section.png`` — strand points per mm³ in a sagittal and a coronal slab
   through the hair region, prediction beside ground truth (as the paper's figure 11);
@@ -192,8 +192,18 @@ def _html(metrics: dict, images: Sequence[str], notes: Sequence[str]) -> bytes:
             value = metrics[key]
             text = "not computed (needs its input)" if value is None else ", ".join(
                 f"{k}: {_fmt(x) if not isinstance(x, dict) else ', '.join(f'{kk} {_fmt(xx)}' for kk, xx in x.items())}"
-                for k, x in value.items())
+                for k, x in value.items() if k != "scales")
             extra.append(f"<tr><th>{html.escape(key.replace('_', ' '))}</th><td>{text}</td></tr>")
+    scales = (metrics.get("density") or {}).get("scales") or []
+    density_rows = "".join(
+        f"<tr><td>{sc['voxel_mm']:g} mm</td>" + "".join(
+            f"<td>{_fmt(sc[k])}</td>" for k in ("pred_cv", "truth_cv", "ratio", "pred_interior_cv",
+                                                 "truth_interior_cv", "interior_ratio")) + "</tr>"
+        for sc in scales)
+    density_table = ("<h2>Density: std / mean of points per voxel over the hair region</h2><table><tr>"
+                     + "".join(f"<th>{h}</th>" for h in ("voxel", "pred", "truth", "pred / truth", "interior pred",
+                                                         "interior truth", "interior pred / truth"))
+                     + f"</tr>{density_rows}</table>") if scales else ""
     renders = [i for i in images if i.startswith("render_")]
     figures = [i for i in images if not i.startswith("render_")]
     page = f"""<!DOCTYPE html>
@@ -214,6 +224,7 @@ img {{ max-width: 100%; margin: 0.5em 0; }} .note {{ color: #555; }}
 <tr>{''.join('<th>' + h + '</th>' for h in ['P', 'R', 'F1', 'cons.'] * 2)}</tr>
 {''.join(rows)}</table>
 <h2>Hair region</h2><table>{''.join(extra)}</table>
+{density_table}
 {''.join(f'<p class="note">{html.escape(n)}</p>' for n in notes)}
 <p><a href="metrics.json">metrics.json</a> (format {html.escape(metrics['format'])})</p>
 </body></html>

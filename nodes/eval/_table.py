@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
-__all__ = ["metrics_table", "suite_table"]
+__all__ = ["metrics_table", "suite_table", "density_scale"]
 
 
 def _f(v) -> str:
     return "    -" if v is None else f"{v:5.3f}"
+
+
+def density_scale(metrics: dict, voxel_mm: float) -> dict | None:
+    """The ``density.scales`` entry of ``metrics`` for blocks of ``voxel_mm`` (None if absent)."""
+    for sc in (metrics.get("density") or {}).get("scales") or []:
+        if abs(sc["voxel_mm"] - voxel_mm) < 1e-9:
+            return sc
+    return None
 
 
 def metrics_table(metrics: dict) -> str:
@@ -30,9 +38,10 @@ def metrics_table(metrics: dict) -> str:
                      f"(matched {_f(so['matched_fraction'])})")
     de = metrics.get("density")
     if de:
-        lines.append(f"density CV ({de['voxel_mm']:g} mm voxels, region from {de['region']}): pred {_f(de['pred_cv'])}"
-                     f" (truth {_f(de['truth_cv'])}); interior pred {_f(de['pred_interior_cv'])}"
-                     f" (truth {_f(de['truth_interior_cv'])})")
+        for sc in de.get("scales") or [de]:  # metrics of format /1 have the block size of the top level only
+            lines.append(f"density std/mean ({sc['voxel_mm']:g} mm voxels, region from {de['region']}): "
+                         f"pred {_f(sc['pred_cv'])} (truth {_f(sc['truth_cv'])}, ratio {_f(sc.get('ratio'))}); "
+                         f"interior pred {_f(sc['pred_interior_cv'])} (truth {_f(sc['truth_interior_cv'])})")
     co = metrics.get("coverage")
     if co:
         lines.append(f"coverage ({co['voxel_mm']:g} mm voxels): pred {_f(co['pred'])} (truth {_f(co['truth'])})")
@@ -43,13 +52,15 @@ def metrics_table(metrics: dict) -> str:
 
 
 def suite_table(results: dict[str, dict], *, threshold: int = 1) -> str:
-    """One row per case: F1 signed / unsigned at every threshold, consistency, CV, coverage."""
+    """One row per case: F1 signed / unsigned at every threshold, consistency, surface error,
+    density std / mean at 2 mm (with pred / truth) and 6 mm, coverage."""
     names = list(results)
     first = results[names[0]]
     heads = [f"{r['distance_mm']:g}mm/{r['angle_deg']:g}°" for r in first["thresholds"]]
     lines = ["| case | " + " | ".join(f"F1 {h} s/u" for h in heads)
-             + " | consistency s | surface err. median/p90 (deg, unsigned) | density CV pred/truth | coverage |",
-             "|---" * (len(heads) + 5) + "|"]
+             + " | consistency s | surface err. median/p90 (deg, unsigned) | density CV 2mm pred/truth (ratio)"
+             " | density CV 6mm pred/truth | coverage |",
+             "|---" * (len(heads) + 6) + "|"]
     for name in names:
         m = results[name]
         cells = [f"{_f(r['signed']['f1']).strip()} / {_f(r['unsigned']['f1']).strip()}" for r in m["thresholds"]]
@@ -58,8 +69,11 @@ def suite_table(results: dict[str, dict], *, threshold: int = 1) -> str:
         su = so.get("unsigned", {})
         de = m.get("density") or {}
         co = m.get("coverage") or {}
+        fine = density_scale(m, 2.0) or {}
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {cons} | "
                      f"{_f(su.get('median_deg')).strip()} / {_f(su.get('p90_deg')).strip()} | "
+                     f"{_f(fine.get('pred_cv')).strip()} / {_f(fine.get('truth_cv')).strip()}"
+                     f" ({_f(fine.get('ratio')).strip()}) | "
                      f"{_f(de.get('pred_cv')).strip()} / {_f(de.get('truth_cv')).strip()} | "
                      f"{_f(co.get('pred')).strip()} |")
     return "\n".join(lines)

@@ -219,3 +219,70 @@ def test_inside_solid_agrees_with_the_exact_test():
     np.testing.assert_array_equal(fast, exact)
     far = np.array([[500.0, 0, 0], [0, 0, 0]])  # off the grid and in the middle
     assert inside_solid(head, region.head, region, far).tolist() == [False, True]
+
+
+def _columns(strands_per_column: np.ndarray) -> Strands:
+    """Vertical strands on the 2 mm voxel columns of :func:`_box_grid`'s box: column (i, k)
+    (1-based grid indices) holds ``strands_per_column[i - 1, k - 1]`` strands, each with
+    exactly two sample points in every voxel of the box it crosses (y = 2 j +- 0.5 mm)."""
+    roots, offsets = [], []
+    for (i, k), n in np.ndenumerate(strands_per_column):
+        for s in range(int(n)):  # copies 0.3 mm apart: the same voxels
+            roots.append((2.0 * (i + 1) + 0.3 * s, 18.5, 2.0 * (k + 1)))
+    roots = np.asarray(roots, np.float64)
+    t = np.arange(19.0)  # 18.5 down to 0.5 mm: voxels j = 9 .. 1, the tip (not sampled) below
+    pts = roots[:, None, :] - t[None, :, None] * np.array([0, 1.0, 0])
+    S = len(roots)
+    return Strands(pts.reshape(-1, 3).astype(np.float32), np.full(S, 19, np.int32), np.arange(S, dtype=np.int32),
+                   np.ones(S, np.int32))
+
+
+def _box_grid():
+    """A 2 mm VoxelGrid (origin 0) whose hair voxels are the box i, k in 1..12, j in 1..9: on the
+    metrics' region grid (10 mm margin) it covers whole 3^3 blocks, 4 x 3 x 4 of them."""
+    from hairgraph.nodes.types import VOXEL_HAIR, VoxelGrid
+    labels = np.zeros((14, 11, 14), np.uint8)
+    labels[1:13, 1:10, 1:13] = VOXEL_HAIR
+    return VoxelGrid(np.zeros(3), 2.0, labels, np.zeros((14, 11, 14, 3), np.float32), np.zeros(3))
+
+
+def test_density_std_over_mean_at_2mm_and_6mm_is_exact():
+    grid = _box_grid()
+    i, k = np.meshgrid(np.arange(12), np.arange(12), indexing="ij")
+    black = (i + k) % 2 == 0  # a checkerboard of voxel columns
+    uniform = _columns(np.ones((12, 12), int))
+    clumped = _columns(np.where(black, 2, 0))  # 4 / 0 points per voxel: std / mean 1
+    truth = _columns(np.where(black, 3, 1))  # 6 / 2 points per voxel: std / mean 0.5
+    m = strand_metrics(clumped, truth, grid=grid)
+    de = m["density"]
+    assert m["format"] == "hairgraph.eval/2"
+    assert [sc["voxel_mm"] for sc in de["scales"]] == [2.0, 6.0] and [sc["block"] for sc in de["scales"]] == [1, 3]
+    fine, coarse = de["scales"]
+    assert fine["pred_cv"] == pytest.approx(1.0) and fine["truth_cv"] == pytest.approx(0.5)
+    assert fine["ratio"] == pytest.approx(2.0)
+    # a 3 x 3 block of columns holds 5 or 4 black ones (alternating): the clumping averages away
+    assert coarse["pred_cv"] == pytest.approx(6 / 54) and coarse["truth_cv"] == pytest.approx(6 / 108)
+    assert coarse["ratio"] == pytest.approx(2.0)
+    # the /1 keys stay the 6 mm figure
+    assert (de["voxel_mm"], de["pred_cv"], de["truth_cv"]) == (6.0, coarse["pred_cv"], coarse["truth_cv"])
+    assert de["pred_interior_cv"] == coarse["pred_interior_cv"]
+    even = strand_metrics(uniform, truth, grid=grid)["density"]["scales"]
+    assert even[0]["pred_cv"] == pytest.approx(0.0, abs=1e-12) and even[1]["pred_cv"] == pytest.approx(0.0, abs=1e-12)
+    assert even[0]["ratio"] == pytest.approx(0.0, abs=1e-12)
+    same = strand_metrics(uniform, uniform, grid=grid)["density"]["scales"][0]
+    assert same["truth_cv"] == pytest.approx(0.0, abs=1e-12) and same["ratio"] is None  # 0 / 0: undefined
+
+
+def test_density_scales_are_configurable_and_tabled():
+    from hairgraph.nodes.eval import metrics_table, suite_table
+    grid = _box_grid()
+    i, k = np.meshgrid(np.arange(12), np.arange(12), indexing="ij")
+    clumped = _columns(np.where((i + k) % 2 == 0, 2, 0))
+    truth = _columns(np.where((i + k) % 2 == 0, 3, 1))
+    m = strand_metrics(clumped, truth, grid=grid, density_scales=(1, 2))
+    assert [sc["block"] for sc in m["density"]["scales"]] == [1, 2, 3]  # density_block always among them
+    m = strand_metrics(clumped, truth, grid=grid)
+    text = metrics_table(m)
+    assert "density std/mean (2 mm voxels" in text and "ratio 2.000" in text and "(6 mm voxels" in text
+    row = suite_table({"checkers": m}).splitlines()[2]
+    assert "1.000 / 0.500 (2.000)" in row and "0.111 / 0.056" in row

@@ -40,6 +40,7 @@ def test_node_returns_metrics_and_a_report_page():
         assert f'src="{name}"'.encode() in files["index.html"]
     assert out.metrics["thresholds"][0]["signed"]["precision"] == 1.0  # a 1 mm shift is within 2 mm
     assert b"<table>" in files["index.html"]
+    assert b"Density: std / mean" in files["index.html"] and b"<td>2 mm</td>" in files["index.html"]
 
 
 def test_node_rejects_empty_truth():
@@ -68,7 +69,7 @@ def test_cli_reads_usd_and_data_and_writes_json_and_report(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "2 mm  20 deg" in printed
     m = json.loads((tmp_path / "m.json").read_text())
-    assert m["format"] == "hairgraph.eval/1"
+    assert m["format"] == "hairgraph.eval/2"
     assert m["thresholds"][0]["signed"]["f1"] < 0.5 and m["thresholds"][2]["signed"]["f1"] == 1.0
     assert (tmp_path / "report" / "index.html").is_file()
     assert (tmp_path / "report" / "precision_recall.png").read_bytes().startswith(PNG)
