@@ -207,7 +207,8 @@ def run_batch(graph: Graph | str | os.PathLike | Mapping[str, Any], captures: It
               out_dir: str | os.PathLike = "out", inputs: Mapping[str, Any] | None = None,
               overrides: Mapping[str, Any] | None = None, cache: Cache | str | os.PathLike | None | Any = _DEFAULT,
               executor: Executor | None = None, jobs: int | None = None, parallel: int | None = None,
-              observer: BatchObserver | None = None, inputs_from_text: bool = False) -> BatchResult:
+              observer: BatchObserver | None = None, inputs_from_text: bool = False,
+              isolate: bool = False) -> BatchResult:
     """Run ``graph`` once per capture folder.
 
     Parameters
@@ -231,6 +232,14 @@ def run_batch(graph: Graph | str | os.PathLike | Mapping[str, Any], captures: It
         on Dask, the cluster's worker threads (each node runs in a worker process).
     observer : BatchObserver, optional
         Receives per-capture events.
+    isolate : bool
+        Run each capture's graph in a child process (``python -m hairgraph._isolate``, its
+        own local executor of ``jobs`` threads, the same cache), so that a crash in native
+        code (a segmentation fault in a file loader) fails that capture alone instead of
+        ending the batch. ``hairgraph batch`` does this on the local executor. The node
+        libraries must be installed or named by ``HAIRGRAPH_PLUGINS`` (the child loads them
+        as the command line does); ignored with a Dask executor (nodes run in worker
+        processes there already) and when an input cannot travel as JSON.
 
     Returns
     -------
@@ -265,8 +274,15 @@ def run_batch(graph: Graph | str | os.PathLike | Mapping[str, Any], captures: It
         cache = Cache()
     elif cache is not None and not isinstance(cache, Cache):
         cache = Cache(cache)
-    own_executor = executor is None
-    executor = executor or LocalExecutor(jobs)
+    from ._isolate import execute_isolated, jsonable_inputs
+
+    if executor is not None and hasattr(executor, "run_graph"):
+        isolate = False  # Dask: every node runs in a worker process already
+    if isolate and jsonable_inputs(inputs) is None:
+        isolate = False
+    own_executor = executor is None and not isolate
+    if not isolate:
+        executor = executor or LocalExecutor(jobs)
     observer = observer or BatchObserver()
     stop = threading.Event()
     observer.batch_started(results)
@@ -278,6 +294,25 @@ def run_batch(graph: Graph | str | os.PathLike | Mapping[str, Any], captures: It
         res.status = "running"
         observer.capture_started(res)
         t = time.perf_counter()
+        if isolate:
+            def on_event(msg: dict[str, Any]) -> None:
+                if msg.get("event") == "run_started":
+                    res.nodes_total = int(msg.get("nodes") or 0)
+                elif msg.get("event") == "node" and msg.get("state") in ("cached", "done"):
+                    res.nodes_done += 1
+                    observer.capture_progress(res)
+
+            try:
+                got = execute_isolated(graph, {**inputs, CAPTURE_INPUT: res.path}, out_dir=res.out, cache=cache,
+                                       jobs=jobs, inputs_from_text=inputs_from_text, on_event=on_event, stop=stop)
+                res.status, res.error, res.report = got["status"], got["error"], got["report"]
+                res.files = [pathlib.Path(f) for f in got["files"]]
+            except KeyboardInterrupt:
+                res.status, res.error = "cancelled", "interrupted"
+            finally:
+                res.seconds = time.perf_counter() - t
+                observer.capture_finished(res)
+            return
         try:
             run = execute(graph, {**inputs, CAPTURE_INPUT: res.path}, out_dir=res.out, cache=cache,
                           executor=executor, observer=_CaptureObserver(res, observer, stop), check=False,
@@ -301,7 +336,7 @@ def run_batch(graph: Graph | str | os.PathLike | Mapping[str, Any], captures: It
             observer.capture_finished(res)
 
     if parallel is None:
-        parallel = executor.jobs if hasattr(executor, "run_graph") else 1
+        parallel = executor.jobs if executor is not None and hasattr(executor, "run_graph") else 1
     workers = max(1, min(len(results), parallel))
     pool = concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="hairgraph-batch")
     futures = [pool.submit(one, res) for res in results]
@@ -315,12 +350,12 @@ def run_batch(graph: Graph | str | os.PathLike | Mapping[str, Any], captures: It
             concurrent.futures.wait(futures)
     finally:
         pool.shutdown(wait=False, cancel_futures=True)
-        if own_executor:
+        if own_executor and executor is not None:
             executor.shutdown(cancel_pending=True)
     for res in results:
         if res.status in ("queued", "running"):
             res.status = "cancelled"
-    kind = "dask" if hasattr(executor, "run_graph") else "local"
+    kind = "dask" if executor is not None and hasattr(executor, "run_graph") else "local"
     return BatchResult(results, time.perf_counter() - t0, graph.source, kind, interrupted)
 
 
@@ -443,7 +478,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
         from rich.console import Console
 
         console = Console(stderr=True)
-    with open_executor(args.executor, args.scheduler, args.jobs) as executor:
+    isolate = not args.no_isolate and args.executor != "dask" and not args.scheduler
+    opened = contextlib.nullcontext() if isolate else open_executor(args.executor, args.scheduler, args.jobs)
+    with opened as executor:
         if console is not None:
             live = _LiveBatchObserver(console)
             observer: BatchObserver = live
@@ -453,7 +490,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         with live:
             result = run_batch(graph, captures, out_dir=args.out, inputs=dict(args.input or []),
                                overrides=dict(args.set or []), cache=cache, executor=executor,
-                               parallel=args.parallel, observer=observer, inputs_from_text=True)
+                               parallel=args.parallel, observer=observer, inputs_from_text=True, jobs=args.jobs,
+                               isolate=isolate)
     if args.report:
         pathlib.Path(args.report).parent.mkdir(parents=True, exist_ok=True)
         pathlib.Path(args.report).write_text(json.dumps(result.report(), indent=2) + "\n")
@@ -493,6 +531,9 @@ def register_command(subparsers: Any) -> None:
     p.add_argument("--parallel", "-p", type=_jobs_arg, default=None, metavar="N",
                    help="captures run at once (default: 1 on the local executor, whose --jobs threads serve "
                         "one capture's nodes; on Dask, the cluster's worker threads)")
+    p.add_argument("--no-isolate", action="store_true",
+                   help="run every capture in this process (by default, on the local executor, each capture runs "
+                        "in a child process, so that a crash in a native library fails that capture alone)")
     p.add_argument("--report", metavar="FILE.json", help="write the batch report (every capture's run report)")
     p.add_argument("--plain", action="store_true", help="plain log lines even on a terminal")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress lines")

@@ -74,6 +74,9 @@ def load_mesh(path, *, clean: bool = True, units: str | None = None, up_axis: st
         scale = UNIT_SCALE[units] if units is not None else stage_scale
         up = up_axis or stage_up
     elif ext in MESH_EXTENSIONS:
+        from ._validate import validate_mesh_file
+
+        validate_mesh_file(path)  # pymeshlab trusts the file: a bad index is a segfault, not an error
         vertices, faces = _read_meshlab(path)
         scale = UNIT_SCALE[units or "mm"]
         up = up_axis or "Y"
