@@ -351,5 +351,34 @@ class Cache:
                 except OSError:
                     pass
         remove_stale_temps(self.tmp)
+        memo = self._gc_memo()
         return {"removed_entries": removed_entries, "removed_objects": removed_objects,
-                "freed_bytes": freed, "bytes": total, "entries": len(entries) - removed_entries}
+                "freed_bytes": freed, "bytes": total, "entries": len(entries) - removed_entries,
+                "removed_memo_files": memo}
+
+    def _gc_memo(self) -> int:
+        """Drop stat-memo files (``files/``) whose file is gone or changed: they can only
+        cause a re-read, never a wrong hash, and would otherwise pile up."""
+        import json
+
+        removed = 0
+        try:
+            it = os.scandir(self.files)
+        except OSError:
+            return 0
+        with it:
+            for entry in it:
+                try:
+                    d = json.loads(pathlib.Path(entry.path).read_bytes())
+                    st = os.stat(d["path"])
+                    stat = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, st.st_dev]
+                    if list(d["stat"]) == stat:
+                        continue
+                except (OSError, ValueError, KeyError, TypeError):
+                    pass
+                try:
+                    os.unlink(entry.path)
+                    removed += 1
+                except OSError:
+                    pass
+        return removed

@@ -286,6 +286,10 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     reader = _Reader(folder, clean=clean)
     if not reader.manifest.is_file():
         raise NodeError(f"{reader.manifest}: file not found (a capture folder holds a {MANIFEST})", input="path")
+    real_manifest = reader.manifest.resolve()
+    if real_manifest.parent != folder.resolve():
+        raise NodeError(f"{reader.manifest}: the manifest leaves the capture folder (a symbolic link points to "
+                        f"{real_manifest})", input="path")
     doc = reader.json_file("(root)", reader.manifest)
     bad = _first_non_finite(doc)
     if bad is not None:

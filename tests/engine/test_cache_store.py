@@ -72,10 +72,18 @@ def test_folder_parameters_hash_every_file_below(tmp_path, cache_dir, calls):
     assert calls() == ["r"]
 
 
-def test_stat_memo_skips_reading_unchanged_files(tmp_path):
+def test_stat_memo_skips_reading_unchanged_files(tmp_path, monkeypatch):
+    import time
+
+    import hairgraph._filehash as filehash
+
+    # the memo trusts a stat only once the inode change time (which utime moves too) is
+    # older than the racy window: shortened here instead of waiting two seconds
+    monkeypatch.setattr(filehash, "_RACY_NS", 200_000_000)
     f = tmp_path / "big.bin"
     f.write_bytes(os.urandom(1 << 16))
     age(f)
+    time.sleep(0.3)
     h = FileHasher(tmp_path / "memo")
     first = h.file_hash(f)
     assert h.bytes_read == 1 << 16
