@@ -15,6 +15,7 @@ import dataclasses
 import difflib
 import functools
 import json
+import math
 import os
 import pathlib
 import re
@@ -47,6 +48,38 @@ _SCALAR_PORT_ALIASES = {"number": "float", "integer": "int", "string": "str", "b
 _JSON_PORT_TYPES = {"int": "integer", "float": "number", "str": "string", "bool": "boolean",
                     "dict": "object", "list": "array"}
 PATH_TYPES = ("path", "file", "folder")
+#: graph documents and JSON values nested deeper than this are refused (deeper ones exhaust
+#: Python's recursion in copying and schema checks long before they mean anything)
+MAX_JSON_DEPTH = 64
+
+
+def json_number(x: float) -> str:
+    """A float as JSON writes it (``NaN``, ``Infinity``, ``-Infinity``, or its repr)."""
+    if math.isnan(x):
+        return "NaN"
+    if math.isinf(x):
+        return "Infinity" if x > 0 else "-Infinity"
+    return repr(x)
+
+
+def json_value_problems(value: Any, *, max_depth: int = MAX_JSON_DEPTH) -> list[tuple[tuple[Any, ...], str]]:
+    """Where a JSON value holds a non-finite number or nests too deeply: ``[(path, message)]``
+    (iterative: any depth is reported, never a RecursionError)."""
+    found: list[tuple[tuple[Any, ...], str]] = []
+    stack: list[tuple[Any, tuple[Any, ...]]] = [(value, ())]
+    while stack:
+        v, path = stack.pop()
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                found.append((path, f"{json_number(v)} is not a finite number (NaN and Infinity are not allowed)"))
+            continue
+        if isinstance(v, (dict, list, tuple)):
+            if len(path) >= max_depth:
+                found.append((path, f"nested more than {max_depth} levels deep"))
+                continue
+            items = v.items() if isinstance(v, dict) else enumerate(v)
+            stack.extend((child, path + (k,)) for k, child in reversed(list(items)))
+    return found
 
 
 def pointer(*parts: Any) -> str:
@@ -372,6 +405,9 @@ class Graph:
         problems: list[Problem] = []
         if not isinstance(self.doc, dict):
             return [Problem("", f"a graph file is a JSON object, not {_kind_of(self.doc)}")]
+        bad_values = json_value_problems(self.doc)
+        if bad_values:  # checked first: the checks below assume finite, reasonably nested values
+            return [Problem(pointer(*path), message) for path, message in bad_values]
         if not schema_surely_valid(self.doc):
             for err in sorted(_graph_validator().iter_errors(self.doc), key=lambda e: list(map(str, e.absolute_path))):
                 problems.append(Problem(pointer(*err.absolute_path), _schema_message(err)))
@@ -575,7 +611,16 @@ def load_graph(source: str | os.PathLike | Mapping[str, Any], *, validate: bool 
     Graph
     """
     if isinstance(source, Mapping):
+        deep = [m for _, m in json_value_problems(dict(source)) if m.startswith("nested")]
+        if deep:
+            raise GraphError([Problem("", f"the graph is {deep[0]}")], "<dict>")
         graph = Graph(copy.deepcopy(dict(source)), source="<dict>")
+    elif not isinstance(source, (str, os.PathLike)):
+        raise GraphError([Problem("", f"a graph is a JSON object (a dict) or the path of a graph file, not "
+                                      f"{'an ' if _kind_of(source)[0] in 'aeiou' else 'a '}{_kind_of(source)}")],
+                         "<graph>")
+    elif "\0" in os.fsdecode(os.fspath(source)):
+        raise GraphError([Problem("", "a graph file's path cannot contain a NUL character")], repr(source))
     else:
         path = pathlib.Path(source)
         try:
@@ -616,6 +661,8 @@ def resolve_input_value(gi: GraphInput, value: Any, *, base_dir: pathlib.Path, f
     if t in PATH_TYPES:
         if not isinstance(value, (str, os.PathLike)):
             raise ValueError(f"{value!r} is not a path")
+        if "\0" in os.fsdecode(os.fspath(value)):
+            raise ValueError(f"{os.fsdecode(os.fspath(value))!r}: a path cannot contain a NUL character")
         p = pathlib.Path(value).expanduser()
         p = p if p.is_absolute() else base_dir / p
         p = pathlib.Path(os.path.normpath(p))
@@ -629,6 +676,10 @@ def resolve_input_value(gi: GraphInput, value: Any, *, base_dir: pathlib.Path, f
     if t in SCALAR_INPUT_TYPES or t in _JSON_PORT_TYPES:
         if not _value_matches_input_type(value, t):
             raise ValueError(f"{value!r} is not a valid {t}")
+        bad = json_value_problems(value)
+        if bad:
+            path, message = bad[0]
+            raise ValueError(f"{''.join(f'[{k!r}]' for k in path)}{' ' if path else ''}{message}".strip())
         if t in ("number", "float") and isinstance(value, int):
             value = float(value)
         return value

@@ -327,8 +327,16 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     views = []
     for i, vdoc in enumerate(doc["views"]):
         view, rms = reader.view(i, vdoc, landmarks)
+        shared = sorted(n for n in view.landmarks if n in landmarks)
+        if shared:
+            depth = view.camera.to_camera(np.array([landmarks[n] for n in shared]))[:, 2]
+            behind = [n for n, z in zip(shared, depth) if not z > 0]
+            if behind:
+                raise reader.fail(["views", i, "camera"],
+                                  f"view {view.name!r}: landmark(s) {', '.join(behind[:5])}"
+                                  f"{' ...' if len(behind) > 5 else ''} lie behind the camera, which sees them in "
+                                  f"its photograph (is the camera inside the head, or its pose wrong?)")
         if ctx is not None:
-            shared = sorted(n for n in view.landmarks if n in landmarks)
             if rms is not None:
                 ctx.log.info("view %s: pose solved from %d landmarks, RMS reprojection error %.3f px",
                              view.name, len(shared), rms)

@@ -78,6 +78,9 @@ def export_groom(strands: Strands, head: Mesh | None = None, follicles: Follicle
     """
     if resample_to == 1:
         raise NodeError("resample_to must be 0 (keep the points) or at least 2", input="resample_to")
+    if not name or "/" in name or "\\" in name or name in (".", "..") or "\0" in name:
+        raise NodeError(f"name {name!r} must be a plain file name (no '/', '\\', '..' or NUL): the root layer "
+                        f"is <name>.usda", input="name")
     if len(strands) and int(strands.counts.min()) < 2:
         raise NodeError("every strand needs at least 2 points", input="strands")
     ctx.log.info("writing %d strands, %d points", len(strands), len(strands.points))
