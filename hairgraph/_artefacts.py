@@ -11,7 +11,7 @@ from typing import Iterable, Mapping
 from ._errors import HairgraphError
 from ._porttypes import port_type
 
-__all__ = ["Files", "check_relative_path", "write_files"]
+__all__ = ["Files", "check_relative_path", "write_files", "check_out_dir"]
 
 
 def check_relative_path(name: str) -> str:
@@ -88,6 +88,34 @@ def _inside(path: pathlib.Path, root: pathlib.Path) -> bool:
     return os.path.commonpath([str(path), str(root)]) == str(root)
 
 
+def check_out_dir(out_dir: os.PathLike | str) -> pathlib.Path:
+    """``out_dir`` as an absolute path if it is a folder or could be made one (checked
+    before a run starts, without creating anything); :class:`HairgraphError` saying why
+    not otherwise."""
+    text = os.fspath(out_dir)
+    if "\0" in os.fsdecode(text):
+        raise HairgraphError(f"output folder {text!r}: a path cannot contain a NUL character")
+    path = pathlib.Path(os.path.abspath(text))
+    probe = path
+    while True:
+        if probe.is_symlink() and not probe.exists():
+            raise HairgraphError(f"output folder {path}: {probe} is a dangling symbolic link")
+        if probe.exists():
+            if not probe.is_dir():
+                what = "is a file" if probe == path else f"cannot be made: {probe} is a file"
+                raise HairgraphError(f"output folder {path} {what}, not a folder")
+            if not os.access(probe, os.W_OK | os.X_OK):
+                raise HairgraphError(f"output folder {path}: {probe} is not writable")
+            return path
+        if probe.parent == probe:
+            raise HairgraphError(f"output folder {path} cannot be made")
+        probe = probe.parent
+
+
+def _os_error(name: str, path: pathlib.Path, exc: OSError) -> HairgraphError:
+    return HairgraphError(f"artefact {name!r}: cannot write {path}: {exc.strerror or exc}")
+
+
 def write_files(files: Files, out_dir: os.PathLike | str) -> list[pathlib.Path]:
     """Write ``files`` below ``out_dir`` atomically (temporary file, then rename).
 
@@ -97,8 +125,12 @@ def write_files(files: Files, out_dir: os.PathLike | str) -> list[pathlib.Path]:
     """
     from ._cache import atomic_write, remove_stale_temps
 
-    root = pathlib.Path(out_dir).resolve()
-    root.mkdir(parents=True, exist_ok=True)
+    root = check_out_dir(out_dir)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HairgraphError(f"cannot make the output folder {root}: {exc.strerror or exc}") from None
+    root = root.resolve()
     paths = []
     cleaned: set[pathlib.Path] = set()
     for name, blob in files.items():
@@ -106,22 +138,32 @@ def write_files(files: Files, out_dir: os.PathLike | str) -> list[pathlib.Path]:
         parent = root
         for part in pathlib.PurePosixPath(rel).parts[:-1]:
             parent = parent / part
+            if parent.is_symlink() and not parent.exists():
+                raise HairgraphError(f"artefact {name!r}: {parent} is a dangling symbolic link, not a folder")
             if not parent.exists():
-                parent.mkdir()
+                try:
+                    parent.mkdir()
+                except OSError as exc:
+                    raise _os_error(name, parent, exc) from None
             if not _inside(parent.resolve(), root):
                 raise HairgraphError(f"artefact {name!r}: {parent} leads outside the output folder {root}")
+            if not parent.is_dir():
+                raise HairgraphError(f"artefact {name!r}: {parent} is a file, not a folder")
         target = parent / pathlib.PurePosixPath(rel).name
         if target.is_dir() and not target.is_symlink():
             raise HairgraphError(f"artefact {name!r}: {target} is a folder")
-        if parent not in cleaned:
-            remove_stale_temps(parent, prefix=".tmp-")
-            cleaned.add(parent)
         try:
-            same = (not target.is_symlink() and target.is_file() and target.stat().st_size == len(blob)
-                    and target.read_bytes() == blob)
-        except OSError:
-            same = False
-        if not same:
-            atomic_write(target, blob)
+            if parent not in cleaned:
+                remove_stale_temps(parent, prefix=".tmp-")
+                cleaned.add(parent)
+            try:
+                same = (not target.is_symlink() and target.is_file() and target.stat().st_size == len(blob)
+                        and target.read_bytes() == blob)
+            except OSError:
+                same = False
+            if not same:
+                atomic_write(target, blob)
+        except OSError as exc:
+            raise _os_error(name, target, exc) from None
         paths.append(target)
     return paths

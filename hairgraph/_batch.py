@@ -468,9 +468,12 @@ def cmd_batch(args: argparse.Namespace) -> int:
     """``hairgraph batch``: exit 0 if every capture succeeded, 1 if any failed."""
     import contextlib
 
-    from .cli import EXIT_INTERRUPTED, EXIT_NODE_FAILED, EXIT_OK, _load
+    from ._artefacts import check_out_dir
+    from .cli import EXIT_INTERRUPTED, EXIT_NODE_FAILED, EXIT_OK, _load, check_report_path, write_report
 
     graph = _load(args.graph)
+    check_report_path(args.report)
+    check_out_dir(args.out)
     captures = find_captures(args.captures)
     cache = None if args.no_cache else Cache(args.cache) if args.cache else Cache()
     console = None
@@ -493,8 +496,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
                                parallel=args.parallel, observer=observer, inputs_from_text=True, jobs=args.jobs,
                                isolate=isolate)
     if args.report:
-        pathlib.Path(args.report).parent.mkdir(parents=True, exist_ok=True)
-        pathlib.Path(args.report).write_text(json.dumps(result.report(), indent=2) + "\n")
+        write_report(args.report, result.report())
     if console is not None:
         console.print(summary_table(result))
     else:

@@ -235,9 +235,21 @@ class Cache:
         """Store bytes; returns their hash (the object's name). Idempotent."""
         oid = object_hash(data)
         path = self._object_path(oid)
-        if not os.path.exists(path):
+        if not self._object_sound(path, oid, len(data)):  # absent, or corrupt: (re)written, never trusted
             atomic_write(path, data, tmp_dir=self.tmp)
         return oid
+
+    @staticmethod
+    def _object_sound(path: str, oid: str, size: int) -> bool:
+        """Whether the object file exists with the right size and bytes (a corrupt one left
+        in place would otherwise be kept by every later store of the same bytes)."""
+        try:
+            if os.stat(path).st_size != size:
+                return False
+            with open(path, "rb") as f:
+                return object_hash(f.read()) == oid
+        except OSError:
+            return False
 
     def get_object(self, oid: str) -> bytes | None:
         """The object's bytes, verified; None if missing or corrupted (then deleted)."""

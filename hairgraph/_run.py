@@ -24,7 +24,7 @@ from typing import Any, Iterable, Mapping
 
 import networkx as nx
 
-from ._artefacts import Files, write_files
+from ._artefacts import Files, check_out_dir, write_files
 from ._cache import CACHE_FORMAT, Cache
 from ._errors import GraphError, HairgraphError, NodeError, Problem
 from ._executor import Executor, LocalExecutor, Task, run_task
@@ -254,17 +254,21 @@ class _Run:
         if self.cache is None:
             return None
         vals = {}
-        for port in self.specs[nid].outputs:
+        ok = True
+        for port in self.specs[nid].outputs:  # every port, so that every corrupt object is deleted now
             oid = self.objects.get((nid, port))
             data = self.cache.get_object(oid) if oid else None
             if data is None:
-                return None
+                ok = False
+                continue
+            if not ok:
+                continue  # verified (and kept); no need to decode it
             try:
                 vals[port] = load(data)
             except Exception as exc:  # e.g. a port type no longer registered
                 log.warning("node %s: cached output %r unreadable (%s)", nid, port, exc)
-                return None
-        return vals
+                ok = False
+        return vals if ok else None
 
     def materialise(self, nid: str) -> dict[str, Any]:
         """The output values of a finished node: in memory, else from the store (verified);
@@ -595,6 +599,8 @@ def execute(graph: Graph | str | os.PathLike | Mapping[str, Any], inputs: Mappin
     graph.validate()
     order, requested = plan(graph, outputs, until)
     input_values, params = _resolve(graph, order, dict(inputs or {}), inputs_from_text, pathlib.Path.cwd())
+    if out_dir is not None:
+        check_out_dir(out_dir)  # a bad --out is said before anything runs, not after the last node
     if cache is _DEFAULT:
         cache = Cache()
     elif cache is not None and cache is not False and not isinstance(cache, Cache):
@@ -618,13 +624,17 @@ def execute(graph: Graph | str | os.PathLike | Mapping[str, Any], inputs: Mappin
                 port = graph.output_port(ref)
                 value = run.materialise(ref.node)[port]  # type: ignore[arg-type]
                 result_outputs[name] = value
-                rep = {"node": ref.node, "port": port, "type": type_name(type(value)) if value is not None else None,
-                       "hash": run.hashes.get((ref.node, port))}  # type: ignore[arg-type]
                 if isinstance(value, Files) and out_dir is not None:
-                    for fname, blob in value.items():
+                    for fname, blob in value.items():  # every collision is found before anything is written
                         if fname in written and written[fname] != name:
                             raise HairgraphError(f"outputs {written[fname]!r} and {name!r} both write {fname!r}")
                         written[fname] = name
+            for name, ref in requested.items():
+                port = graph.output_port(ref)
+                value = result_outputs[name]
+                rep = {"node": ref.node, "port": port, "type": type_name(type(value)) if value is not None else None,
+                       "hash": run.hashes.get((ref.node, port))}  # type: ignore[arg-type]
+                if isinstance(value, Files) and out_dir is not None:
                     paths = write_files(value, out_dir)
                     files += paths
                     rep["files"] = [str(p) for p in paths]

@@ -84,11 +84,45 @@ def _load(path: str) -> Any:
 # --------------------------------------------------------------------------- execute
 
 
+def check_report_path(path: str | None) -> None:
+    """Refuse a ``--report`` path that cannot be written, before anything runs."""
+    if path is None:
+        return
+    if "\0" in path:
+        raise HairgraphError(f"--report {path!r}: a path cannot contain a NUL character")
+    p = pathlib.Path(os.path.abspath(path))
+    if p.is_dir():
+        raise HairgraphError(f"--report {path}: is a folder; name a file, e.g. {p / 'report.json'}")
+    if p.is_symlink() and not p.exists():
+        raise HairgraphError(f"--report {path}: is a dangling symbolic link")
+    probe = p.parent
+    while not probe.exists():
+        if probe.is_symlink():
+            raise HairgraphError(f"--report {path}: {probe} is a dangling symbolic link")
+        probe = probe.parent
+    if not probe.is_dir():
+        raise HairgraphError(f"--report {path}: {probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise HairgraphError(f"--report {path}: {probe} is not writable")
+
+
+def write_report(path: str, report: Any) -> None:
+    """Write a report atomically; :class:`HairgraphError` if it cannot be written."""
+    from ._cache import atomic_write
+
+    try:
+        pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, (json.dumps(report, indent=2) + "\n").encode())
+    except OSError as exc:
+        raise HairgraphError(f"cannot write the report {path}: {exc.strerror or exc}") from None
+
+
 def cmd_execute(args: argparse.Namespace) -> int:
     from ._display import make_observer
     from ._run import execute
 
     graph = _load(args.graph)
+    check_report_path(args.report)
     overrides = dict(args.set or [])
     inputs = dict(args.input or [])
     cache = None if args.no_cache else Cache(args.cache) if args.cache else Cache()
@@ -105,8 +139,7 @@ def cmd_execute(args: argparse.Namespace) -> int:
     finally:
         report = getattr(observer, "report", None) or (result.report if result is not None else None)
         if args.report and report is not None:
-            pathlib.Path(args.report).parent.mkdir(parents=True, exist_ok=True)
-            pathlib.Path(args.report).write_text(json.dumps(report, indent=2) + "\n")
+            write_report(args.report, report)
     if interrupted:
         print("interrupted: finished nodes are cached; rerun to continue", file=sys.stderr)
         if any(t.name.startswith("hairgraph") and t.is_alive() for t in threading.enumerate()):
