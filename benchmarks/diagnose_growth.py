@@ -136,10 +136,15 @@ def _tip_frame(vol, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return w, nrm
 
 
-def _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow: int, follow_mask) -> np.ndarray:
+#: ``on_exit`` -> the growth's follow code (grow_layers); "slide" where the growth has it
+FOLLOW_MODES = {"stop": 0, "follow": 1, "pass": 2, "slide": 3}
+
+
+def _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow: int, follow_mask, hair_vol) -> np.ndarray:
     """Whether any next point the growth would try from p lies where ``vol.state`` has its
-    IN_REGION bit: eq 9's alphas, the steering turns, and ``on_exit``'s step along w (inside
-    ``follow_mask`` bits for "pass", anywhere for "follow")."""
+    IN_REGION bit: eq 9's alphas, the steering turns, and ``on_exit``'s way on (a step along
+    w inside ``follow_mask`` bits for "pass", anywhere for "follow"; for "slide" eq 9's alphas
+    inside ``hair_vol``'s region, Omega_1)."""
     from hairgraph.nodes.strands._grow import _dot, _first_inside, _turned
 
     none = len(table)
@@ -149,7 +154,9 @@ def _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow: int, follo
         plus, minus = _turned(w, nrm, turn)
         hit |= _first_inside(vol, p, plus, nrm, table, step)[0] < none
         hit |= _first_inside(vol, p, minus, nrm, table, step)[0] < none
-    if follow:
+    if follow == 3:
+        hit |= _first_inside(hair_vol, p, w, nrm, table, step)[0] < none
+    elif follow:
         ww = _dot(w, w)
         moving = ww > 0
         if follow == 1:
@@ -197,7 +204,9 @@ def replay_growth(field, grown, follicles, layer_of_follicle: np.ndarray, params
     max_steps = int(np.floor(params["length"] / params["step"] + 1e-9))
     table = alpha_table(alpha_candidates(params["alpha_min"], params["alpha_max"], params["alpha_steps"]))
     turns = steering_turns(params["steer"])
-    follow = {"stop": 0, "follow": 1, "pass": 2}[params["on_exit"]]
+    if params["on_exit"] not in FOLLOW_MODES:
+        raise SystemExit(f"error: the replay does not know on_exit={params['on_exit']!r}")
+    follow = FOLLOW_MODES[params["on_exit"]]
     base = vol.state.copy()  # IN_REGION | HAIR on every hair voxel: Omega_1
     vol_1 = copy.copy(vol)  # the candidate test against Omega_1
     vol_1.state = base
@@ -226,8 +235,8 @@ def replay_growth(field, grown, follicles, layer_of_follicle: np.ndarray, params
         if len(stopped):
             p = tips[stopped]
             w, nrm = _tip_frame(vol, p)
-            in_region = _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow, HAIR)
-            in_volume = _any_candidate_inside(vol_1, p, w, nrm, table, step, turns, follow, HAIR)
+            in_region = _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow, HAIR, vol_1)
+            in_volume = _any_candidate_inside(vol_1, p, w, nrm, table, step, turns, follow, HAIR, vol_1)
             no_flow = ~(np.einsum("pc,pc->p", w, w) > 0)
             r = np.where(no_flow, 3, np.where(in_volume, 1, 2))
             reason[stopped] = np.where(in_region, 4, r)
