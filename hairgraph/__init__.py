@@ -8,6 +8,7 @@ from ._artefacts import Files, write_files
 from ._cache import Cache, atomic_write, default_cache_dir
 from ._errors import GraphError, HairgraphError, NodeError, Problem
 from ._executor import Executor, LocalExecutor, Task, run_task
+from ._memory import check_memory, memory_limit, set_memory_limit
 from ._graph import Graph, GraphInput, NodeInstance, PortRef, graph_schema, load_graph
 from ._node import Context, File, Folder, NodeSpec, ParamSpec, PortSpec, Range, node, node_spec, registered_nodes
 from ._plugins import load_plugins, plugin_errors
@@ -20,7 +21,7 @@ __all__ = [
     "Cache", "Context", "Executor", "File", "Files", "Folder", "Graph", "GraphError", "GraphInput",
     "HairgraphError", "LocalExecutor", "NodeError", "NodeInstance", "NodeSpec", "Observer", "ParamSpec",
     "PortRef", "PortSpec", "Problem", "Range", "RunResult", "Task", "canonical_json", "content_hash",
-    "atomic_write", "default_cache_dir", "dump", "execute", "graph_schema", "load", "load_graph", "load_plugins",
+    "atomic_write", "check_memory", "default_cache_dir", "memory_limit", "set_memory_limit", "dump", "execute", "graph_schema", "load", "load_graph", "load_plugins",
     "lookup_type", "node", "node_spec", "plan", "plugin_errors", "port_type", "registered_nodes",
     "registered_types", "run_task", "type_name", "write_files", "__version__",
 ]

@@ -469,10 +469,12 @@ def cmd_batch(args: argparse.Namespace) -> int:
     import contextlib
 
     from ._artefacts import check_out_dir
-    from .cli import EXIT_INTERRUPTED, EXIT_NODE_FAILED, EXIT_OK, _load, check_report_path, write_report
+    from .cli import (EXIT_INTERRUPTED, EXIT_NODE_FAILED, EXIT_OK, _load, apply_memory_option, check_report_path,
+                      write_report)
 
     graph = _load(args.graph)
     check_report_path(args.report)
+    apply_memory_option(args)
     check_out_dir(args.out)
     captures = find_captures(args.captures)
     cache = None if args.no_cache else Cache(args.cache) if args.cache else Cache()
@@ -533,6 +535,9 @@ def register_command(subparsers: Any) -> None:
     p.add_argument("--parallel", "-p", type=_jobs_arg, default=None, metavar="N",
                    help="captures run at once (default: 1 on the local executor, whose --jobs threads serve "
                         "one capture's nodes; on Dask, the cluster's worker threads)")
+    from .cli import add_memory_option
+
+    add_memory_option(p)
     p.add_argument("--no-isolate", action="store_true",
                    help="run every capture in this process (by default, on the local executor, each capture runs "
                         "in a child process, so that a crash in a native library fails that capture alone)")

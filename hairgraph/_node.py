@@ -99,6 +99,13 @@ class Context:
         if self._cancelled is not None and self._cancelled():
             raise KeyboardInterrupt(f"node {self.node_id!r} cancelled")
 
+    def check_memory(self, nbytes: float, *, what: str, input: str | None = None) -> None:
+        """Raise :class:`NodeError` naming ``input`` if allocating about ``nbytes`` for
+        ``what`` would exceed the memory budget (:func:`hairgraph.check_memory`)."""
+        from ._memory import check_memory
+
+        check_memory(nbytes, what=what, input=input)
+
 
 @dataclasses.dataclass(frozen=True)
 class PortSpec:

@@ -84,6 +84,22 @@ def _load(path: str) -> Any:
 # --------------------------------------------------------------------------- execute
 
 
+def add_memory_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--memory-limit", type=_size_arg, default=None, metavar="SIZE",
+                        help="the memory one allocation may take (e.g. 8G); a node whose input asks for more fails "
+                             "at once, naming the input (default: $HAIRGRAPH_MEMORY_LIMIT, else 75%% of the "
+                             "machine's or container's memory)")
+
+
+def apply_memory_option(args: argparse.Namespace) -> None:
+    """``--memory-limit``: for this process and (through the environment) its children."""
+    from ._memory import MEMORY_LIMIT_ENV, set_memory_limit
+
+    if getattr(args, "memory_limit", None) is not None:
+        set_memory_limit(args.memory_limit)
+        os.environ[MEMORY_LIMIT_ENV] = str(args.memory_limit)
+
+
 def check_report_path(path: str | None) -> None:
     """Refuse a ``--report`` path that cannot be written, before anything runs."""
     if path is None:
@@ -123,6 +139,7 @@ def cmd_execute(args: argparse.Namespace) -> int:
 
     graph = _load(args.graph)
     check_report_path(args.report)
+    apply_memory_option(args)
     overrides = dict(args.set or [])
     inputs = dict(args.input or [])
     cache = None if args.no_cache else Cache(args.cache) if args.cache else Cache()
@@ -316,6 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"nodes run at once (default: {os.cpu_count()})")
     add_executor_options(p)
     p.add_argument("--report", metavar="FILE.json", help="write the run report (per node: cache hit, key, seconds)")
+    add_memory_option(p)
     p.add_argument("--output", action="append", metavar="NAME", help="compute only this graph output; repeatable")
     p.add_argument("--until", action="append", metavar="NODE", help="run only this node and what it needs")
     p.add_argument("--plain", action="store_true", help="plain log lines even on a terminal")

@@ -14,15 +14,14 @@ import numpy as np
 
 from hairgraph import HairgraphError
 
-__all__ = ["read_pixels", "read_image", "write_image", "encode_image", "linear_to_srgb", "srgb_to_linear"]
+__all__ = ["image_size", "read_pixels", "read_image", "write_image", "encode_image", "linear_to_srgb", "srgb_to_linear"]
 
 _INTEGER_FORMATS = {"uint8": 255.0, "uint16": 65535.0, "uint32": 4294967295.0, "int8": 127.0, "int16": 32767.0}
 
 
-def read_pixels(path: os.PathLike | str) -> tuple[np.ndarray, str]:
-    """Read an image file. Returns float32 pixels H x W x C and the stored pixel format
-    (``"uint8"``, ``"uint16"``, ``"half"``, ``"float"``...). Raises :class:`HairgraphError`
-    naming the file when it is missing or unreadable."""
+def image_size(path: os.PathLike | str) -> tuple[int, int, int]:
+    """``(width, height, channels)`` from an image file's header, without decoding its
+    pixels. Raises :class:`HairgraphError` naming the file when it is missing or unreadable."""
     import OpenImageIO as oiio
 
     path = pathlib.Path(path)
@@ -33,7 +32,39 @@ def read_pixels(path: os.PathLike | str) -> tuple[np.ndarray, str]:
         raise HairgraphError(f"{path}: not a readable image ({oiio.geterror() or 'unknown format'})")
     try:
         spec = inp.spec()
+        return int(spec.width), int(spec.height), int(spec.nchannels)
+    finally:
+        inp.close()
+
+
+def read_pixels(path: os.PathLike | str) -> tuple[np.ndarray, str]:
+    """Read an image file. Returns float32 pixels H x W x C and the stored pixel format
+    (``"uint8"``, ``"uint16"``, ``"half"``, ``"float"``...). Raises :class:`HairgraphError`
+    naming the file when it is missing or unreadable, or when decoding it would take more
+    than the memory budget (:func:`hairgraph.check_memory`; the size is read from the
+    header first: a small file may declare a huge image)."""
+    import OpenImageIO as oiio
+
+    from hairgraph import NodeError, check_memory
+
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise HairgraphError(f"{path}: image file not found")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise HairgraphError(f"{path}: not a readable image ({oiio.geterror() or 'unknown format'})")
+    try:
+        spec = inp.spec()
         fmt = str(spec.format)
+        if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
+            raise HairgraphError(f"{path}: the image declares {spec.width} x {spec.height} px, {spec.nchannels} "
+                                 f"channel(s)")
+        # float32 pixels plus the decoder's own buffer of the stored format
+        need = float(spec.width) * spec.height * spec.nchannels * (4 + max(1, int(spec.format.size())))
+        try:
+            check_memory(need, what=f"decoding the {spec.width} x {spec.height} x {spec.nchannels} image")
+        except NodeError as e:
+            raise HairgraphError(f"{path}: {e.reason}") from None
         pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
         if pixels is None:
             raise HairgraphError(f"{path}: could not read pixels ({inp.geterror()})")

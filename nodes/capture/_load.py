@@ -157,6 +157,18 @@ class _Reader:
 
         where = ["views", i]
         image_path = self.resolve(where + ["image"], doc["image"])
+        cam_doc = doc.get("camera") or {}
+        if "width" in cam_doc or "height" in cam_doc:  # the header against the camera, before decoding
+            from .._imageio import image_size
+
+            try:
+                w0, h0, _ = image_size(image_path)
+            except HairgraphError as e:
+                raise self.fail(where + ["image"], str(e).replace(f"{image_path}: ", ""), image_path) from None
+            for key, size in (("width", w0), ("height", h0)):
+                if key in cam_doc and cam_doc[key] != size:
+                    raise self.fail(where + ["camera", key], f"camera is for a {key} of {cam_doc[key]} px but the "
+                                    f"image {doc['image']} has {size} px", image_path)
         try:
             image = read_image(image_path, source=doc["image"])
         except HairgraphError as e:

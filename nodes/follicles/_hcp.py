@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hairgraph import NodeError
+from hairgraph import NodeError, check_memory
 from hairgraph.nodes.types import Follicles, SurfaceRegion
 
 from ._surface import interpolate_normals
@@ -38,18 +38,43 @@ def region_area(region: SurfaceRegion) -> float:
     return float(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
 
 
-def hcp_points(region: SurfaceRegion, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """Follicle positions and normals for one spacing (see :func:`hcp` for the rule)."""
+def _lattice_count(lo: np.ndarray, hi: np.ndarray, spacing: float) -> float:
+    """Spheres :func:`hcp_lattice` makes for the box (as a float: it may not fit 64 bits)."""
+    r = 0.5 * spacing
+    ny = np.ceil((hi[1] - lo[1]) / (_LAYER * spacing)) + 1
+    nx = np.ceil((hi[0] - lo[0]) / spacing) + 2
+    nz = np.ceil((hi[2] - lo[2]) / (_SQRT3 * r)) + 2
+    return float(nx) * float(ny) * float(nz)
+
+
+def hcp_bytes(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, spacing: float, step: float) -> float:
+    """Peak bytes of :func:`hcp_points` (high side): the lattice (float64 centres built per
+    layer, concatenated, offset and queried against the samples: 127 bytes a sphere measured
+    on a 1.7e7-sphere lattice, 144 counted) and the surface samples with their k-d tree
+    (about 80 bytes a sample)."""
+    edge = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+    m = np.maximum(1.0, np.ceil(edge / step))
+    samples = float(np.sum((m + 1) * (m + 2) / 2)) + 4.0 * len(tri)
+    return 144.0 * _lattice_count(lo, hi, spacing) + 80.0 * samples
+
+
+def hcp_points(region: SurfaceRegion, spacing: float, *, input: str = "spacing") -> tuple[np.ndarray, np.ndarray]:
+    """Follicle positions and normals for one spacing (see :func:`hcp` for the rule).
+    Raises :class:`NodeError` naming ``input`` when the packing would exceed the memory
+    budget (:func:`hairgraph.check_memory`)."""
     from scipy.spatial import cKDTree
 
     mesh = region.mesh
     inside = np.asarray(region.faces, bool)
     tri = mesh.vertices[mesh.faces[inside]]
     lo, hi = tri.reshape(-1, 3).min(axis=0) - spacing, tri.reshape(-1, 3).max(axis=0) + spacing
+    step = max(0.5 * spacing, 1e-3)
+    check_memory(hcp_bytes(tri, lo, hi, spacing, step),
+                 what=f"hexagonal packing at a spacing of {spacing:.4g} mm ({_lattice_count(lo, hi, spacing):.3g} "
+                      f"lattice spheres)", input=input)
     lattice = hcp_lattice(lo, hi, spacing)
     touch = spacing / np.sqrt(6.0)  # half the layer distance: each surface point claimed once
     # cheap prefilter: near a densely sampled region surface, then exact distances
-    step = max(0.5 * spacing, 1e-3)
     samples = _surface_samples(tri, step)
     dist, _ = cKDTree(samples).query(lattice, distance_upper_bound=touch + step)
     near = lattice[np.isfinite(dist)]
@@ -89,7 +114,7 @@ def hcp_follicles(region: SurfaceRegion, spacing: float | None, count: int | Non
         s = np.sqrt(2.0 * area / (_SQRT3 * count))  # hexagonal packing of `count` on the area
         best = None
         for _ in range(8):  # count ~ 1 / s^2; a few secant-like updates
-            pos, nrm = hcp_points(region, s)
+            pos, nrm = hcp_points(region, s, input="count")
             if best is None or abs(len(pos) - count) < abs(len(best[0]) - count) or \
                     (len(best[0]) < count <= len(pos)):
                 best = (pos, nrm, s)

@@ -64,6 +64,11 @@ def _surface_samples(mesh: Mesh, faces: np.ndarray, spacing: float) -> tuple[np.
     return np.concatenate(pts), np.concatenate(owner)
 
 
+#: bytes per voxel that building a hair region grid takes at its peak (measured: 27 with
+#: normals="center" on a 279^3 grid; rounded up)
+VOXEL_BYTES = 32
+
+
 @node("voxels.hair_region", version=1)
 def hair_region(head: Mesh, shell: Mesh, scalp: SurfaceRegion | None = None, *,
                 edge: Annotated[float, Range(0.05, 50.0)] = 1.0,
@@ -123,8 +128,13 @@ def hair_region(head: Mesh, shell: Mesh, scalp: SurfaceRegion | None = None, *,
     # the shell's bounding box falls on voxel faces, not on voxel centres
     origin = lo - (margin - 0.5) * edge
     shape = tuple(int(s) for s in np.maximum(np.ceil((hi - lo) / edge - 1e-9), 1).astype(int) + 2 * margin)
-    if np.prod(shape, dtype=np.float64) > 2.0e9:
+    n_voxels = float(np.prod(shape, dtype=np.float64))
+    if n_voxels > 2.0e9:
         raise NodeError(f"a grid of {shape} voxels is too large; raise the voxel edge", input="edge")
+    # the masks, labels and neighbour tests (about 8 bytes per voxel at once) and the float32
+    # normals and distance field (16): estimated before the first is allocated
+    ctx.check_memory(n_voxels * VOXEL_BYTES, what=f"a voxel grid of {' x '.join(map(str, shape))} "
+                     f"({n_voxels:.3g} voxels of {edge:g} mm)", input="edge")
     ctx.progress(0, 4, "voxelising the shell")
     in_shell = voxelize_solid(shell, origin, edge, shape)
     ctx.progress(1, 4, "voxelising the head")

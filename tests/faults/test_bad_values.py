@@ -12,7 +12,7 @@ import pytest
 
 from hairgraph import GraphError, HairgraphError, NodeError, execute, load_graph, load_plugins
 
-from conftest import run_cli
+from faults_helpers import run_cli
 from fault_captures import LOAD_GRAPH, write_tiny_capture
 
 SEED = pathlib.Path(__file__).resolve().parents[2] / "graphs" / "seed.json"

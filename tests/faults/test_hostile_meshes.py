@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 
-from conftest import run_python
+from faults_helpers import run_python
 from hostile_meshes import good_meshes, hostile_meshes
 
 _LOADER = """

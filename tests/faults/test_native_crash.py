@@ -8,7 +8,7 @@ import signal
 
 import pytest
 
-from conftest import GOOD_OBJ, SEGFAULT_OBJ, run_cli, run_python
+from faults_helpers import GOOD_OBJ, SEGFAULT_OBJ, run_cli, run_python
 from fault_captures import LOAD_GRAPH, write_tiny_capture
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from hairgraph import Cache, HairgraphError, execute, load_graph, load_plugins
 
-from conftest import run_cli
+from faults_helpers import run_cli
 from fault_captures import LOAD_GRAPH, write_tiny_capture
 
 
