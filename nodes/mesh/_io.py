@@ -29,6 +29,10 @@ UNIT_SCALE = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off")
+#: peak bytes per vertex and per triangle of reading and cleaning a mesh (pymeshlab's mesh,
+#: our float64 / int32 copies, normals, the clean-up's adjacency): an estimate, high side
+MESH_VERTEX_BYTES = 400
+MESH_FACE_BYTES = 200
 USD_EXTENSIONS = (".usd", ".usda", ".usdc", ".usdz")
 
 
@@ -76,7 +80,11 @@ def load_mesh(path, *, clean: bool = True, units: str | None = None, up_axis: st
     elif ext in MESH_EXTENSIONS:
         from ._validate import validate_mesh_file
 
-        validate_mesh_file(path)  # pymeshlab trusts the file: a bad index is a segfault, not an error
+        info = validate_mesh_file(path)  # pymeshlab trusts the file: a bad index is a segfault, not an error
+        from hairgraph import check_memory
+
+        check_memory(MESH_VERTEX_BYTES * info.vertices + MESH_FACE_BYTES * info.faces,
+                     what=f"reading {path.name} ({info.vertices} vertices, {info.faces} triangles)", input="path")
         vertices, faces = _read_meshlab(path)
         scale = UNIT_SCALE[units or "mm"]
         up = up_axis or "Y"

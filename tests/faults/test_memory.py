@@ -131,3 +131,16 @@ def test_the_issue_png_bomb_under_a_capped_address_space(tmp_path):
     p = run_python(code, env={"HAIRGRAPH_MEMORY_LIMIT": ""})
     assert p.returncode == 0, p.stderr
     assert "refused" in p.stdout and "30000 x 30000" in p.stdout
+
+
+def test_a_mesh_file_is_checked_against_the_budget_from_its_validated_counts(tmp_path, budget):
+    from meshes import uv_sphere
+    from hairgraph.nodes.mesh import load_mesh, write_mesh
+
+    p = write_mesh(uv_sphere(50.0, rings=30, segments=60), tmp_path / "head.ply")
+    budget("256K")
+    with pytest.raises(NodeError, match=r"reading head.ply \(\d+ vertices, \d+ triangles\) needs about") as e:
+        load_mesh(p)
+    assert e.value.input == "path"
+    budget(None)
+    assert len(load_mesh(p).faces) > 0
