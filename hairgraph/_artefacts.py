@@ -11,7 +11,7 @@ from typing import Iterable, Mapping
 from ._errors import HairgraphError
 from ._porttypes import port_type
 
-__all__ = ["Files", "check_relative_path", "write_files", "check_out_dir"]
+__all__ = ["Files", "check_relative_path", "write_files", "check_out_dir", "recover_outputs"]
 
 
 def check_relative_path(name: str) -> str:
@@ -116,14 +116,112 @@ def _os_error(name: str, path: pathlib.Path, exc: OSError) -> HairgraphError:
     return HairgraphError(f"artefact {name!r}: cannot write {path}: {exc.strerror or exc}")
 
 
-def write_files(files: Files, out_dir: os.PathLike | str) -> list[pathlib.Path]:
-    """Write ``files`` below ``out_dir`` atomically (temporary file, then rename).
+STAGING_PREFIX = ".hairgraph-staging-"
+JOURNAL = ".hairgraph-commit.json"
+MANIFEST = ".hairgraph-outputs.json"
 
-    A file that already holds the same bytes is left alone. No write leaves ``out_dir``:
-    names are relative and normalised, and a symbolic link inside ``out_dir`` that points
-    outside it is refused. Returns the paths written or already up to date.
+
+class _FolderLock:
+    """An exclusive lock on a folder itself (``flock`` on its descriptor; nothing is created
+    in it). Where ``flock`` is missing, writers of one folder are not serialised."""
+
+    def __init__(self, path: pathlib.Path) -> None:
+        self.path = path
+        self.fd: int | None = None
+
+    def __enter__(self) -> "_FolderLock":
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            return self
+        self.fd = os.open(self.path, os.O_RDONLY)
+        fcntl.flock(self.fd, fcntl.LOCK_EX)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # releases the flock
+            self.fd = None
+
+
+def _target_parent(root: pathlib.Path, name: str, rel: str) -> pathlib.Path:
+    """The folder ``rel`` goes into, checked (made if missing) inside ``root``."""
+    parent = root
+    for part in pathlib.PurePosixPath(rel).parts[:-1]:
+        parent = parent / part
+        if parent.is_symlink() and not parent.exists():
+            raise HairgraphError(f"artefact {name!r}: {parent} is a dangling symbolic link, not a folder")
+        if not parent.exists():
+            try:
+                parent.mkdir()
+            except OSError as exc:
+                raise _os_error(name, parent, exc) from None
+        if not _inside(parent.resolve(), root):
+            raise HairgraphError(f"artefact {name!r}: {parent} leads outside the output folder {root}")
+        if not parent.is_dir():
+            raise HairgraphError(f"artefact {name!r}: {parent} is a file, not a folder")
+    return parent
+
+
+def recover_outputs(out_dir: os.PathLike | str) -> int:
+    """Finish or undo what a killed run left in an output folder (call with its lock held):
+    a committed set whose renames were cut short is completed (the journal lists them); a
+    staging folder of a run that died before committing is removed, as are stale ``.tmp-``
+    files. Returns the number of files moved into place."""
+    import json
+    import shutil
+
+    from ._cache import remove_stale_temps
+
+    root = pathlib.Path(out_dir)
+    moved = 0
+    journal = root / JOURNAL
+    if journal.is_file():
+        try:
+            doc = json.loads(journal.read_bytes())
+            staging = root / doc["staging"]
+            for rel in doc["files"]:
+                src = staging / rel
+                if src.is_file():
+                    dst = root / rel
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dst)
+                    moved += 1
+        except (OSError, ValueError, KeyError, TypeError):
+            pass  # a journal that cannot be read was never complete: its rename is the commit
+        journal.unlink(missing_ok=True)
+    try:
+        names = os.listdir(root)
+    except OSError:
+        return moved
+    for name in names:
+        if name.startswith(STAGING_PREFIX):  # with the folder's lock held, every one is stale
+            shutil.rmtree(root / name, ignore_errors=True)
+    remove_stale_temps(root, prefix=".tmp-")
+    return moved
+
+
+def write_files(files: Files, out_dir: os.PathLike | str) -> list[pathlib.Path]:
+    """Write ``files`` below ``out_dir`` as one set: all of them or none.
+
+    The files that differ from what is there are written into a staging folder inside
+    ``out_dir``; then a journal naming them is renamed into place (the commit), they are
+    renamed to their places, a manifest (``.hairgraph-outputs.json``: every file of the set
+    with its content hash) replaces the previous one, and the journal goes. A run killed
+    before the commit leaves the previous files untouched (its staging folder is removed by
+    the next write); one killed after it is completed by the next write
+    (:func:`recover_outputs`), which also runs first in every later write. Writers of the
+    same folder take turns (a lock file). A file that already holds the same bytes is left
+    alone. No write leaves ``out_dir``: names are relative and normalised, and a symbolic
+    link inside ``out_dir`` that points outside it is refused. Returns the paths written or
+    already up to date, in the order of ``files``.
     """
-    from ._cache import atomic_write, remove_stale_temps
+    import json
+    import shutil
+
+    import xxhash
+
+    from ._cache import atomic_write, temp_name
 
     root = check_out_dir(out_dir)
     try:
@@ -131,39 +229,50 @@ def write_files(files: Files, out_dir: os.PathLike | str) -> list[pathlib.Path]:
     except OSError as exc:
         raise HairgraphError(f"cannot make the output folder {root}: {exc.strerror or exc}") from None
     root = root.resolve()
-    paths = []
-    cleaned: set[pathlib.Path] = set()
-    for name, blob in files.items():
-        rel = check_relative_path(name)
-        parent = root
-        for part in pathlib.PurePosixPath(rel).parts[:-1]:
-            parent = parent / part
-            if parent.is_symlink() and not parent.exists():
-                raise HairgraphError(f"artefact {name!r}: {parent} is a dangling symbolic link, not a folder")
-            if not parent.exists():
-                try:
-                    parent.mkdir()
-                except OSError as exc:
-                    raise _os_error(name, parent, exc) from None
-            if not _inside(parent.resolve(), root):
-                raise HairgraphError(f"artefact {name!r}: {parent} leads outside the output folder {root}")
-            if not parent.is_dir():
-                raise HairgraphError(f"artefact {name!r}: {parent} is a file, not a folder")
-        target = parent / pathlib.PurePosixPath(rel).name
-        if target.is_dir() and not target.is_symlink():
-            raise HairgraphError(f"artefact {name!r}: {target} is a folder")
-        try:
-            if parent not in cleaned:
-                remove_stale_temps(parent, prefix=".tmp-")
-                cleaned.add(parent)
+    with _FolderLock(root):
+        recover_outputs(root)
+        paths: list[pathlib.Path] = []
+        changed: list[tuple[str, bytes]] = []
+        for name, blob in files.items():  # every check before anything is written
+            rel = check_relative_path(name)
+            target = _target_parent(root, name, rel) / pathlib.PurePosixPath(rel).name
+            if target.is_dir() and not target.is_symlink():
+                raise HairgraphError(f"artefact {name!r}: {target} is a folder")
             try:
                 same = (not target.is_symlink() and target.is_file() and target.stat().st_size == len(blob)
                         and target.read_bytes() == blob)
             except OSError:
                 same = False
             if not same:
-                atomic_write(target, blob)
+                changed.append((rel, blob))
+            paths.append(target)
+        manifest = json.dumps({"format": "hairgraph.outputs/1", "files": {
+            check_relative_path(n): xxhash.xxh3_128_hexdigest(b) for n, b in files.items()}}, indent=1,
+            sort_keys=True).encode()
+        try:
+            if (root / MANIFEST).read_bytes() == manifest and not changed:
+                return paths
+        except OSError:
+            pass
+        staging = root / f"{STAGING_PREFIX}{temp_name()}"
+        rels = [rel for rel, _ in changed] + [MANIFEST]
+        try:
+            for rel, blob in changed + [(MANIFEST, manifest)]:
+                dst = staging / rel
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                with open(dst, "wb") as f:
+                    f.write(blob)
+            # the commit: from here on the set is complete, by this process or the next writer
+            atomic_write(root / JOURNAL, json.dumps({"staging": staging.name, "files": rels}).encode())
         except OSError as exc:
-            raise _os_error(name, target, exc) from None
-        paths.append(target)
-    return paths
+            shutil.rmtree(staging, ignore_errors=True)
+            raise HairgraphError(f"cannot write the outputs into {root}: {exc.strerror or exc}") from None
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+        try:
+            recover_outputs(root)  # moves the set into place, removes the journal and the staging folder
+        except OSError as exc:
+            raise HairgraphError(f"cannot move the outputs into {root}: {exc.strerror or exc} (the next "
+                                 f"write completes them)") from None
+        return paths

@@ -629,13 +629,18 @@ def execute(graph: Graph | str | os.PathLike | Mapping[str, Any], inputs: Mappin
                         if fname in written and written[fname] != name:
                             raise HairgraphError(f"outputs {written[fname]!r} and {name!r} both write {fname!r}")
                         written[fname] = name
+            sets = [v for v in result_outputs.values() if isinstance(v, Files)]
+            written_paths: dict[str, pathlib.Path] = {}
+            if sets and out_dir is not None:  # every output's files as one set: all or none appear
+                together = Files.from_mapping({n: b for f in sets for n, b in f.items()})
+                written_paths = dict(zip(together.names, write_files(together, out_dir)))
             for name, ref in requested.items():
                 port = graph.output_port(ref)
                 value = result_outputs[name]
                 rep = {"node": ref.node, "port": port, "type": type_name(type(value)) if value is not None else None,
                        "hash": run.hashes.get((ref.node, port))}  # type: ignore[arg-type]
                 if isinstance(value, Files) and out_dir is not None:
-                    paths = write_files(value, out_dir)
+                    paths = [written_paths[n] for n in value.names]
                     files += paths
                     rep["files"] = [str(p) for p in paths]
                 output_report[name] = rep
