@@ -8,6 +8,9 @@ Nodes: ``flow.orient_strokes`` (strokes run away from the parting, §4.2),
 from ._orient import orient_strokes
 from ._lift import lift_to_shell, lift_view, stroke_directions, surface_normals
 from ._voxels import propagate_inward, surface_voxels
+from ._diffuse import diffuse_inward, laplace_fill
+from ._tensor import bin_sample_tensors, principal_directions, surface_tensor
 
 __all__ = ["orient_strokes", "lift_to_shell", "surface_voxels", "propagate_inward", "lift_view", "stroke_directions",
-           "surface_normals"]
+           "surface_normals", "surface_tensor", "bin_sample_tensors", "principal_directions", "diffuse_inward",
+           "laplace_fill"]

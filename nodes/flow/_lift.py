@@ -42,7 +42,7 @@ def stroke_directions(strokes: Strokes2D, *, window: int = 4) -> tuple[np.ndarra
 
 
 def lift_view(camera: Camera, position: np.ndarray, normal: np.ndarray, uv: np.ndarray, dir2d: np.ndarray,
-              *, min_cos: float = 0.15) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+              *, min_cos: float = 0.15, depth: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Lift 2D samples of one view onto the visible surface.
 
     ``position`` (H, W, 3) and ``normal`` (H, W, 3) are the visible surface point and its
@@ -50,7 +50,9 @@ def lift_view(camera: Camera, position: np.ndarray, normal: np.ndarray, uv: np.n
     Each sample at pixel ``uv`` with 2D direction ``dir2d`` becomes the surface point seen
     through that pixel (the ray through the exact sub-pixel position intersected with the
     tangent plane of the pixel's surface point) and the tangent-plane vector whose projection
-    has the 2D direction. Returns positions (Q', 3), unit directions (Q', 3), cosines between
+    has the 2D direction. With ``depth`` > 0 the ray meets that tangent plane moved ``depth``
+    mm inward (where the hair under a shell that stands off it is seen) and the position is
+    the point ``depth`` straight above it (along the normal), near the shell. Returns positions (Q', 3), unit directions (Q', 3), cosines between
     the view ray and the normal (Q',) and the indices of the kept samples (Q',).
     """
     h, w = position.shape[:2]
@@ -69,6 +71,11 @@ def lift_view(camera: Camera, position: np.ndarray, normal: np.ndarray, uv: np.n
     keep, p0, n, origin, ray, denom, cos = keep[good], p0[good], n[good], origin[good], ray[good], denom[good], cos[good]
     t = ((p0 - origin) * n).sum(axis=1) / denom
     p = origin + t[:, None] * ray
+    at = p  # where the direction is measured: the point the ray sees
+    if depth:
+        # the hair is seen ``depth`` below the shell: its point along the ray, back up the normal
+        at = origin + (t - depth / denom)[:, None] * ray  # denom < 0: the ray goes in
+        p = at + depth * n
     # tangent basis e1, e2 and the projection's Jacobian on it (finite differences through
     # the camera, so lens distortion is included)
     helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
@@ -76,9 +83,9 @@ def lift_view(camera: Camera, position: np.ndarray, normal: np.ndarray, uv: np.n
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
     e2 = np.cross(n, e1)
     step = 1e-3 * np.maximum(np.abs(t), 1.0)[:, None]  # mm, relative to the distance
-    base = camera.project(p)
-    d1 = (camera.project(p + step * e1) - base) / step
-    d2 = (camera.project(p + step * e2) - base) / step
+    base = camera.project(at)
+    d1 = (camera.project(at + step * e1) - base) / step
+    d2 = (camera.project(at + step * e2) - base) / step
     M = np.stack([d1, d2], axis=2)  # (Q, 2 pixel, 2 tangent)
     d = np.asarray(dir2d, np.float64)[keep]
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
@@ -92,10 +99,11 @@ def lift_view(camera: Camera, position: np.ndarray, normal: np.ndarray, uv: np.n
     return p[ok], v[ok] / length[ok, None], cos[ok], keep[ok]
 
 
-@node("flow.lift_to_shell", version=1)
+@node("flow.lift_to_shell", version=2)
 def lift_to_shell(strokes: Strokes2D, capture: Capture, shell: Mesh, *,
                   min_cos: Annotated[float, Range(0.0, 1.0)] = 0.15,
                   window: Annotated[int, Range(1, 50)] = 4,
+                  depth: Annotated[float, Range(0.0, None)] = 0.0,
                   ctx: Context) -> FlowSamples:
     """Oriented 2D strokes of every view become 3D flow samples on the shell.
 
@@ -112,6 +120,12 @@ def lift_to_shell(strokes: Strokes2D, capture: Capture, shell: Mesh, *,
         dropped (their 3D direction is ill-conditioned).
     window : int
         Each segment's direction is measured over +-window stroke points.
+    depth : float
+        How far below the shell the visible hair lies, mm (0: on the shell, the paper). A
+        shell that stands off the hair (a padded scan, a closed voxel hull) makes each view
+        see the hair at a point shifted sideways along its ray; with ``depth`` the sample is
+        placed on the shell straight above the hair point the ray reaches ``depth`` mm
+        inside, so the views agree where they see the same hair.
 
     Returns
     -------
@@ -148,7 +162,7 @@ def lift_to_shell(strokes: Strokes2D, capture: Capture, shell: Mesh, *,
         cam = names[name].camera
         raster = rasterize_mesh(shell, cam)
         normal = surface_normals(shell, raster.face, raster.position)
-        p, d, cos, kept = lift_view(cam, raster.position, normal, mid[sel], d2[sel], min_cos=min_cos)
+        p, d, cos, kept = lift_view(cam, raster.position, normal, mid[sel], d2[sel], min_cos=min_cos, depth=depth)
         out_p.append(p)
         out_d.append(d)
         out_w.append(cos * weights[stroke[sel][kept]])

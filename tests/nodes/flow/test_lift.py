@@ -122,3 +122,51 @@ def test_strokes_off_the_shell_are_refused(spheres):
     s = dataclasses.replace(s, points=np.full_like(s.points, 2.0))  # top-left corner: background
     with pytest.raises(NodeError):
         lift_to_shell(s, spheres.capture, spheres.shell)
+
+
+def _ray_sphere(origin, ray, radius):
+    """First hit of rays with the sphere of ``radius`` at the origin (N, 3)."""
+    b = (origin * ray).sum(axis=1)
+    c = (origin * origin).sum(axis=1) - radius ** 2
+    return origin + (-b - np.sqrt(b * b - c))[:, None] * ray
+
+
+@pytest.mark.parametrize("view", ["front", "left"])
+def test_depth_puts_the_sample_above_the_hair_the_ray_sees(spheres, view):
+    """Hair 4 mm below the shell: with depth=4 the lifted point is the shell point straight
+    above where the ray meets the hair; with depth=0 it is displaced sideways (oblique views)."""
+    from hairgraph.nodes.flow import lift_view, surface_normals
+    from hairgraph.nodes.render import rasterize_mesh
+
+    cam = spheres.cameras[view]
+    raster = rasterize_mesh(spheres.shell, cam)
+    normal = surface_normals(spheres.shell, raster.face, raster.position)
+    rng = np.random.default_rng(5)
+    uv = rng.uniform(140, 340, (400, 2))
+    dirs = np.tile([[0.0, 1.0]], (len(uv), 1))
+    depth = 4.0
+    errors = {}
+    for d in (0.0, depth):
+        p, v, cos, kept = lift_view(cam, raster.position, normal, uv, dirs, depth=d)
+        origin, ray = cam.rays(uv[kept])
+        hair = _ray_sphere(origin, ray, spheres.r_shell - depth)
+        above = hair / np.linalg.norm(hair, axis=1, keepdims=True) * spheres.r_shell
+        errors[d] = np.linalg.norm(p - above, axis=1)
+        np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-6)
+    oblique = np.percentile(errors[0.0], 90)
+    assert oblique > 1.5  # without depth: several mm off where the view is oblique
+    assert np.percentile(errors[depth], 90) < 0.25 * oblique
+    assert np.median(errors[depth]) < 0.3
+
+
+def test_depth_zero_is_the_paper(spheres):
+    strokes = _strokes(spheres, per_view=50)
+    a = lift_to_shell(strokes, spheres.capture, spheres.shell)
+    b = lift_to_shell(strokes, spheres.capture, spheres.shell, depth=0.0)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    c = lift_to_shell(strokes, spheres.capture, spheres.shell, depth=3.0)
+    assert len(c.directions) == len(a.directions)
+    assert _angles(a.directions, c.directions).max() < 2.0  # the same tangent-plane directions
+    off = np.abs(np.linalg.norm(c.positions, axis=1) - spheres.r_shell)
+    # the local tangent plane stands in for the shell: near it, if not on a curved one
+    assert np.median(off) < 0.25 and np.percentile(off, 90) < 1.5
