@@ -62,6 +62,8 @@ class _Reader:
 
     def resolve(self, where, rel: str) -> pathlib.Path:
         """The file a manifest path names, refusing paths that leave the folder."""
+        if "\0" in rel:
+            raise self.fail(where, f"path {rel!r} contains a NUL character")
         if rel.startswith(("/", "\\")) or (len(rel) > 1 and rel[1] == ":") or os.path.isabs(rel):
             raise self.fail(where, f"absolute path {rel!r}: paths must be relative to the capture folder")
         parts = rel.replace("\\", "/").split("/")
@@ -122,6 +124,8 @@ class _Reader:
             return json.loads(text)
         except json.JSONDecodeError as e:
             raise self.fail(where, f"not valid JSON (line {e.lineno}, column {e.colno}: {e.msg})", path) from None
+        except RecursionError:
+            raise self.fail(where, "not valid JSON here (nested too deeply)", path) from None
 
     # ------------------------------------------------------------------ views
 
@@ -303,6 +307,11 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
         raise NodeError(f"{reader.manifest}: the manifest leaves the capture folder (a symbolic link points to "
                         f"{real_manifest})", input="path")
     doc = reader.json_file("(root)", reader.manifest)
+    from hairgraph._graph import json_value_problems
+
+    deep = [path for path, message in json_value_problems(doc, max_depth=32) if message.startswith("nested")]
+    if deep:
+        raise reader.fail(list(deep[0]), "nested more than 32 levels deep (not a capture manifest)")
     bad = _first_non_finite(doc)
     if bad is not None:
         raise reader.fail(bad, "numbers must be finite (NaN and Infinity are not allowed)")
