@@ -17,7 +17,9 @@ Cases (23,000 strands each by default, as the paper's figure):
 
 - ``straight-centre``: long straight hair (400 mm), centre parting;
 - ``bob-side``: a side-parted bob (150 mm, straight);
-- ``wavy``: wavy hair (250 mm, waviness 6 mm), centre parting.
+- ``wavy``: wavy hair (250 mm, waviness 6 mm), centre parting;
+- ``short-side``: short hair (90 mm, waviness 4 mm, volume 15 mm), side parting: a fourth
+  case unlike the three, reported without a target.
 """
 
 from __future__ import annotations
@@ -38,7 +40,11 @@ CASES: dict[str, tuple[dict, dict]] = {
     "straight-centre": ({"parting": "centre"}, {"length": 400.0, "waviness": 0.0, "volume": 20.0}),
     "bob-side": ({"parting": "side"}, {"length": 150.0, "waviness": 0.0, "volume": 25.0}),
     "wavy": ({"parting": "centre"}, {"length": 250.0, "waviness": 6.0, "volume": 25.0}),
+    # a fourth case unlike the three, reported without a target: short, side-parted, waved
+    "short-side": ({"parting": "side"}, {"length": 90.0, "waviness": 4.0, "volume": 15.0}),
 }
+#: the cases the acceptance targets are set on (``--cases`` default: all of CASES)
+TARGET_CASES = ("straight-centre", "bob-side", "wavy")
 
 
 def synthetic_graph(head_params: dict, groom_params: dict, *, strands: int, width: int, height: int,

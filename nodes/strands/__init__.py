@@ -1,10 +1,13 @@
 """Strand growth and curve post-processing (paper §6).
 
 Nodes: ``strands.grow`` (layered growth through the flow field, NumPy and OpenCL),
-``strands.resample`` and ``strands.smooth`` (export-friendly curves).
+``strands.resample`` and ``strands.smooth`` (export-friendly curves), ``strands.clear_head``
+(no point inside the head mesh: an exact test and a push to the surface).
 """
 
+from ._clear import clear_head, push_out_of_mesh
 from ._curves import resample, resample_polylines, smooth
 from ._grow import alpha_candidates, grow, grow_layers
 
-__all__ = ["grow", "grow_layers", "alpha_candidates", "resample", "smooth", "resample_polylines"]
+__all__ = ["grow", "grow_layers", "alpha_candidates", "resample", "smooth", "resample_polylines", "clear_head",
+           "push_out_of_mesh"]

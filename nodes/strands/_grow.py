@@ -65,7 +65,7 @@ def alpha_table(alphas: np.ndarray) -> np.ndarray:
 class _Volume:
     """Flat float32 / uint8 views of the grid that both backends index the same way."""
 
-    def __init__(self, field: FlowField):
+    def __init__(self, field: FlowField, inset: float = 0.0):
         grid = field.grid
         self.shape = grid.shape
         self.inv_edge = np.float32(1.0 / grid.edge)
@@ -76,6 +76,8 @@ class _Volume:
         state = np.where((labels & VOXEL_HAIR) != 0, IN_REGION | HAIR, np.uint8(0))
         state |= np.where((labels & VOXEL_HEAD) != 0, HEAD, np.uint8(0))
         state |= np.where(np.asarray(field.defined, bool), FLOW, np.uint8(0))
+        if inset > 0:
+            _inset_from_shell(state, int(round(inset / grid.edge)))
         self.state = np.ascontiguousarray(state, np.uint8).reshape(-1)
         # the field's own arrays (no copy when they are float32 already): the grids are large
         self.flow = np.ascontiguousarray(field.vectors, np.float32).reshape(-1, 3)
@@ -89,6 +91,24 @@ class _Volume:
         i = np.where(ok[:, None], f, 0).astype(np.int64)  # truncation: floor, as f >= 0
         flat = (i[:, 0] * self.shape[1] + i[:, 1]) * self.shape[2] + i[:, 2]
         return np.where(ok, flat, -1)
+
+
+def _inset_from_shell(state: np.ndarray, voxels: int) -> None:
+    """Take the hair voxels within ``voxels`` voxel edges of the outside (neither hair nor
+    head: the shell side, not the scalp side) out of the hair volume, in place.
+
+    The distance is a dilation alternating 6- and 26-connected steps, within 7% of the
+    Euclidean one in every direction (an exact distance transform of a 35 M-voxel grid costs
+    seconds; these steps a fraction of one)."""
+    if voxels <= 0:
+        return
+    from scipy import ndimage
+
+    outside = (state & (HAIR | HEAD)) == 0
+    for i in range(voxels):
+        outside = ndimage.binary_dilation(outside, structure=ndimage.generate_binary_structure(3, 1 + 2 * (i % 2)))
+    near = outside & ((state & HAIR) != 0)
+    state[near] &= ~(IN_REGION | HAIR)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -341,8 +361,8 @@ class _OpenCLGrower:
 
 def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, step: float = 1.0,
                 length: float = 300.0, alpha_min: float = -8.0, alpha_max: float = 0.5, alpha_steps: int = 9,
-                steer: Sequence[float] = (), on_exit: str = "stop", backend: str = "numpy", progress=None
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                steer: Sequence[float] = (), on_exit: str = "stop", inset: float = 0.0, backend: str = "numpy",
+                progress=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grow one strand per root, layer by layer.
 
     ``steer`` lists angles (degrees) by which w is turned about N, to both sides, when no
@@ -356,7 +376,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     if int(np.prod(field.grid.shape)) >= 2 ** 31:
         raise NodeError(f"the voxel grid {field.grid.shape} has 2^31 voxels or more: use a larger edge",
                         input="field")
-    vol = _Volume(field)
+    vol = _Volume(field, inset)
     if not np.any(vol.state & IN_REGION):
         raise NodeError("the flow field's grid has no hair voxels: no room to grow strands", input="field")
     table = alpha_table(alpha_candidates(alpha_min, alpha_max, alpha_steps))
@@ -397,7 +417,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     return out, counts.astype(np.int32), state
 
 
-@node("strands.grow", version=5)
+@node("strands.grow", version=6)
 def grow(field: FlowField, follicles: Follicles, *,
          step: Annotated[float, Range(0.05, None)] = 1.0,
          length: Annotated[float, Range(0.0, None, exclusive_min=True)] = 300.0,
@@ -407,6 +427,7 @@ def grow(field: FlowField, follicles: Follicles, *,
          alpha_steps: Annotated[int, Range(1, 257)] = 9,
          steer: tuple[float, ...] = (),
          on_exit: Literal["stop", "follow", "pass"] = "stop",
+         inset: Annotated[float, Range(0.0, 50.0)] = 0.0,
          backend: Literal["auto", "numpy", "opencl"] = "auto",
          ctx: Context) -> Strands:
     """Grow one strand per follicle through the flow field, layer by layer (paper §6.2).
@@ -420,7 +441,9 @@ def grow(field: FlowField, follicles: Follicles, *,
     step : float
         Segment length d, mm (paper: 1 mm).
     length : float
-        Maximum strand length M, mm: growth stops after floor(M / d) steps.
+        Maximum strand length M, mm: growth stops after floor(M / d) steps. With
+        ``on_exit="pass"`` strands end where the flow leaves the hair volume, so M is only
+        a bound for those that never do (graphs/reconstruct.json: 1000 mm).
     layers : int or "auto" or "follicles"
         L: "auto" takes eq 11 (L = 2 mu / epsilon, mu the median hair thickness of the grid)
         and assigns layers by eq 7 from the follicles' distances; an integer uses that L with
@@ -447,6 +470,11 @@ def grow(field: FlowField, follicles: Follicles, *,
         unmodified wherever it leads; "pass":
         follow w while the next point stays in the hair volume Omega_1, through voxels earlier
         layers used (where few strands per layer leave pockets that would end strands early).
+    inset : float
+        Keep strands this far (mm, rounded to whole voxels) inside the shell: the
+        hair voxels that near the outside leave the hair volume before growth. A shell lies
+        outside the outermost hair (scanned threads over it, a closing, a visual hull), and
+        the paper's rule hugs it with layer 1; 0 (the paper) uses the whole volume.
     backend : {"auto", "numpy", "opencl"}
         Implementation; "auto" takes OpenCL where a device exists.
 
@@ -499,11 +527,11 @@ def grow(field: FlowField, follicles: Follicles, *,
         layer_of = assign_layers(distance, count)
     which = _opencl.resolve_backend(backend, "strands.grow")
     order = np.argsort(follicles.ids, kind="stable")  # follicle order
-    ctx.log.info("growing %d strands in %d layers (%s)", n, len(np.unique(layer_of)), which)
+    ctx.log.info("growing %d strands in %d layers (%s, M = %.0f mm)", n, len(np.unique(layer_of)), which, length)
     points, counts, _ = grow_layers(field, np.asarray(follicles.positions, np.float32)[order], layer_of[order],
                                     step=step, length=length, alpha_min=alpha_min, alpha_max=alpha_max,
-                                    alpha_steps=alpha_steps, steer=steer, on_exit=on_exit, backend=which,
-                                    progress=ctx.progress)
+                                    alpha_steps=alpha_steps, steer=steer, on_exit=on_exit, inset=inset,
+                                    backend=which, progress=ctx.progress)
     grown = counts >= 2
     if not grown.all():
         ctx.log.info("%d of %d follicles found no room to grow", int((~grown).sum()), n)

@@ -1,5 +1,6 @@
-"""The graph files that ship: they validate, the demo runs the seed pipeline unchanged, and
-the demo runs end to end (at reduced size) to a USD groom, previews and a report."""
+"""The graph files that ship: they validate, the demo runs graphs/reconstruct.json's pipeline
+unchanged, reconstruct.json is the seed pipeline with its declared changes, and the demo runs
+end to end (at reduced size) to a USD groom, previews and a report."""
 
 import json
 import pathlib
@@ -24,19 +25,40 @@ def test_shipped_graph_validates(path):
     assert doc["format"] == "hairgraph/1" and doc["$schema"] == "../schemas/graph.schema.json"
 
 
-def test_demo_runs_the_seed_pipeline_unchanged():
-    seed = json.loads((GRAPHS / "seed.json").read_text())["nodes"]
-    demo = json.loads((GRAPHS / "demo.json").read_text())["nodes"]
-    assert seed["load"]["type"] == "capture.load" and demo["load"]["type"] == "capture.unpack"
-    for nid, node in seed.items():
+def test_demo_runs_the_reconstruct_pipeline_unchanged():
+    rec = json.loads((GRAPHS / "reconstruct.json").read_text())
+    demo = json.loads((GRAPHS / "demo.json").read_text())
+    assert rec["nodes"]["load"]["type"] == "capture.load" and demo["nodes"]["load"]["type"] == "capture.unpack"
+    for nid, node in rec["nodes"].items():
         if nid == "load":
             continue
-        assert nid in demo, f"demo lacks the seed node {nid!r}"
-        mine = demo[nid]
+        assert nid in demo["nodes"], f"demo lacks the reconstruct node {nid!r}"
+        mine = demo["nodes"][nid]
         assert mine["type"] == node["type"], nid
         assert mine.get("inputs", {}) == node.get("inputs", {}), nid
-        seed_params = {k: ("$inputs.follicles" if v == "$inputs.strands" else v) for k, v in node.get("params", {}).items()}
-        assert mine.get("params", {}) == seed_params, nid
+        params = {k: ("$inputs.follicles" if v == "$inputs.strands" else v) for k, v in node.get("params", {}).items()}
+        assert mine.get("params", {}) == params, nid
+    # the same defaults for every pipeline input (the demo's "follicles" is reconstruct's "strands")
+    for name, spec in rec["inputs"].items():
+        if name not in ("capture", "strands"):
+            assert demo["inputs"][name] == spec, name
+    assert demo["inputs"]["follicles"]["default"] == demo["inputs"]["strands"]["default"]
+
+
+def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
+    seed = json.loads((GRAPHS / "seed.json").read_text())
+    rec = json.loads((GRAPHS / "reconstruct.json").read_text())
+    assert list(rec["inputs"])[0] == "capture"
+    assert set(seed["inputs"]) <= set(rec["inputs"])  # every seed input works on reconstruct too
+    assert rec["outputs"] == seed["outputs"]
+    changed = {"grow", "resample"}  # growth rules; resample reads the head-cleared strands
+    for nid, node in seed["nodes"].items():
+        if nid not in changed:
+            assert rec["nodes"][nid] == node, nid
+    assert rec["nodes"]["clear"]["type"] == "strands.clear_head"
+    assert rec["nodes"]["resample"]["inputs"] == {"strands": "clear"}
+    grow = rec["nodes"]["grow"]["params"]
+    assert rec["inputs"]["on_exit"]["default"] != "stop" and grow["inset"] == "$inputs.inset"
 
 
 def test_gabor_variant_differs_from_seed_only_in_the_2d_observations():

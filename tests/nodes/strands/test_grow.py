@@ -318,3 +318,35 @@ def test_a_grid_without_hair_is_a_clear_error(meridian_field, follicles_cap):
     for backend in ["numpy"] + (["opencl"] if _opencl.available() else []):
         with pytest.raises(NodeError, match="no hair voxels"):
             grow(field, follicles_cap, layers="follicles", backend=backend)
+
+
+def test_inset_keeps_strands_inside_the_shell_by_that_much(meridian_field, follicles_cap):
+    plain = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, on_exit="pass", backend="numpy")
+    inset = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, on_exit="pass", inset=3.0,
+                 backend="numpy")
+    r_plain = np.linalg.norm(plain.points, axis=1)
+    r_inset = np.linalg.norm(inset.points, axis=1)
+    assert r_plain.max() > R_SHELL - 1.5  # layer 1 hugs the shell ...
+    # ... and 3 voxels in, it hugs a shell 3 mm smaller (points anywhere in their voxel)
+    assert R_SHELL - 3.0 - 1.0 < r_inset.max() <= R_SHELL - 3.0 + 1.0
+    assert np.percentile(r_inset, 99) < np.percentile(r_plain, 99) - 2.0
+    assert r_inset.min() >= R_HEAD - 1.0
+    assert inset.points[:, 1].min() >= Y_CUT + 3.0 - 1.0  # the cut side is shell too
+
+
+def test_inset_leaves_the_field_unchanged(meridian_field, follicles_cap):
+    labels = meridian_field.grid.labels.copy()
+    grow(meridian_field, follicles_cap, layers="follicles", length=30.0, inset=2.0, backend="numpy")
+    np.testing.assert_array_equal(meridian_field.grid.labels, labels)
+
+
+@needs_opencl
+def test_numpy_equals_opencl_inset_pass_long(meridian_field, follicles_cap):
+    kw = dict(layers="follicles", length=1000.0, on_exit="pass", inset=3.0, alpha_min=-1.0)
+    a = grow(meridian_field, follicles_cap, backend="numpy", **kw)
+    b = grow(meridian_field, follicles_cap, backend="opencl", **kw)
+    np.testing.assert_array_equal(a.counts, b.counts)
+    np.testing.assert_allclose(a.points, b.points, atol=1e-4)
+    # with the alpha range of graphs/reconstruct.json, strands end where the flow leaves
+    # the hair (the cut at y = -10), far short of M
+    assert a.counts.max() < 1001
