@@ -107,3 +107,32 @@ def test_a_bad_target_anywhere_in_the_set_writes_nothing(tmp_path):
         write_files(bad, out)
     (out / "zzz").unlink()
     assert set(_state(out).values()) == {"A"}
+
+
+_WRITER = """
+import sys
+from hairgraph import Files
+from hairgraph._artefacts import write_files
+for k in range(15):
+    write_files(Files.from_mapping({**{f"layers/part{i}.usda": f"{TAG}{k} {i}\\n".encode() * (i + 1)
+                                        for i in range(8)}, "groom.usda": f"root {TAG}{k}\\n".encode()}), OUT)
+"""
+
+
+def test_concurrent_writers_of_one_folder_leave_one_whole_set(tmp_path):
+    import subprocess
+    import sys
+
+    from faults_helpers import cli_env
+
+    out = tmp_path / "out"
+    procs = [subprocess.Popen([sys.executable, "-c", _WRITER.replace("TAG", repr(tag)).replace("OUT", repr(str(out)))],
+                              env=cli_env(), stderr=subprocess.PIPE, text=True) for tag in ("P", "Q")]
+    for p in procs:
+        assert p.wait(120) == 0, p.stderr.read()
+    state = _state(out)
+    assert len(set(state.values())) == 1 and len(state) == N + 1
+    manifest = json.loads((out / MANIFEST).read_text())
+    import xxhash
+    assert {rel: xxhash.xxh3_128_hexdigest((out / rel).read_bytes()) for rel in state} == manifest["files"]
+    assert not (out / JOURNAL).exists()
