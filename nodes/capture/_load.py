@@ -262,6 +262,10 @@ def _first_non_finite(value, path=()):
     return None
 
 
+#: parting strokes longer than this are used, with a warning
+MAX_STROKE_POINTS = 100_000
+
+
 def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     """Read a capture folder into a :class:`~hairgraph.nodes.types.Capture` (mm, Y up).
 
@@ -373,6 +377,10 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
         if ctx is not None:
             ctx.progress(i + 1, len(doc["views"]), f"view {view.name}")
     stroke = np.array(parting["stroke"], np.float64) if parting else np.zeros((0, 2))
+    if len(stroke) > MAX_STROKE_POINTS and ctx is not None:
+        ctx.log.warning("the parting stroke has %d points (more than %d): it is used as drawn, which is slow "
+                        "and no more accurate; resample it to a point every few pixels", len(stroke),
+                        MAX_STROKE_POINTS)
     return Capture(tuple(views), head, shell, traces, boundary, parting["view"] if parting else "", stroke,
                    landmarks)
 

@@ -104,7 +104,24 @@ def load_mesh(path, *, clean: bool = True, units: str | None = None, up_axis: st
         from ._clean import clean_mesh
 
         mesh = clean_mesh(mesh)
+    bad = non_manifold_edges(mesh.faces)
+    if bad:
+        import logging
+
+        logging.getLogger("hairgraph.nodes.mesh").warning(
+            "%s: %d non-manifold edge(s) (shared by more than two triangles): orientation, inside tests and "
+            "distances near them may be wrong", path, bad)
     return mesh
+
+
+def non_manifold_edges(faces: np.ndarray) -> int:
+    """How many edges more than two triangles share."""
+    f = np.asarray(faces, np.int64)
+    if len(f) == 0:
+        return 0
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e[:, 0] * (int(f.max()) + 1) + e[:, 1], return_counts=True)
+    return int(np.sum(counts > 2))
 
 
 def _read_meshlab(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:

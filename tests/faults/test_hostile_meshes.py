@@ -47,3 +47,17 @@ def test_every_hostile_mesh_is_refused_and_every_sound_one_loads(tmp_path):
     for name in good:
         assert got[name][0] == "loaded", (name, got[name])
     assert got["good-quad-and-comments.obj"][1:] == [4, 2]
+
+
+def test_a_non_manifold_head_is_loaded_with_a_warning(tmp_path, caplog):
+    import logging
+
+    from hairgraph.nodes.mesh import load_mesh
+
+    # three triangles on one edge (0, 1): a fin
+    p = tmp_path / "fin.obj"
+    p.write_bytes(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n")
+    with caplog.at_level(logging.WARNING, logger="hairgraph.nodes.mesh"):
+        m = load_mesh(p, clean=False)
+    assert len(m.faces) == 3
+    assert "fin.obj: 1 non-manifold edge(s)" in caplog.text
