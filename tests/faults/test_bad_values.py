@@ -117,3 +117,19 @@ def test_a_camera_inside_the_head_is_an_error_not_nan_px(tmp_path):
     with pytest.raises(NodeError, match="lie behind the camera.*inside the head") as e:
         load_capture(cap)
     assert "views[0].camera" in str(e.value) and "'front'" in str(e.value)
+
+
+def test_a_huge_parting_stroke_is_loaded_with_a_warning(tmp_path, caplog):
+    import logging
+
+    from hairgraph import Context
+    from hairgraph.nodes.capture import load_capture
+
+    cap = write_tiny_capture(tmp_path / "cap")
+    doc = json.loads((cap / "capture.json").read_text())
+    t = np.linspace(0, 1, 100_001)
+    doc["parting"]["stroke"] = np.c_[20 + 8 * t, 15 + 2 * t].tolist()
+    (cap / "capture.json").write_text(json.dumps(doc))
+    with caplog.at_level(logging.WARNING, logger="hairgraph.node"):
+        load_capture(cap, ctx=Context())
+    assert "the parting stroke has 100001 points" in caplog.text
