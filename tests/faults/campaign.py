@@ -475,6 +475,14 @@ def run_kills(work: pathlib.Path, n: int, seed: int = 9) -> Tally:
 
 # --------------------------------------------------------------------------- memory abuse
 
+#: the process's own peak resident memory: VmHWM (ru_maxrss would include the parent's
+#: peak, which Linux carries over fork and exec)
+PEAK_CODE = ("def _peak():\n"
+             "    for line in open('/proc/self/status'):\n"
+             "        if line.startswith('VmHWM:'):\n"
+             "            return int(line.split()[1]) * 1024\n"
+             "    return 0\n")
+
 _MEMORY_CASES = {
     "png bomb 30000 x 30000": ("from hairgraph.nodes._imageio import read_pixels\n"
                                "read_pixels(BOMB)\n"),
@@ -509,13 +517,14 @@ def run_memory(work: pathlib.Path, cap_gib: float = 3.0) -> Tally:
         tally.trials += 1
         code = ("import resource, sys\n"
                 f"sys.path[:0] = [{str(HERE.parent)!r}]\n"
+                + PEAK_CODE +
                 f"resource.setrlimit(resource.RLIMIT_AS, ({cap}, resource.RLIM_INFINITY))\n"
                 "import hairgraph\nfrom hairgraph import HairgraphError\n"
                 "try:\n" + "".join("    " + line + "\n" for line in
                                    body.replace("BOMB", repr(str(bomb))).replace("PLY", repr(str(ply))).splitlines())
                 + "    print('NOT REFUSED')\n"
                 "except HairgraphError as e:\n    print('REFUSED', e)\n"
-                "print('PEAK', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, hairgraph.memory_limit())\n")
+                "print('PEAK', _peak(), hairgraph.memory_limit())\n")
         p = _py(code, timeout=300, env={"HAIRGRAPH_MEMORY_LIMIT": ""})
         if p is None:
             tally.hangs += 1

@@ -68,11 +68,12 @@ def test_a_photograph_larger_than_its_camera_is_refused_before_decoding(tmp_path
     (the child's peak memory stays far below the 1.6 GB that decoding it would take)."""
     cap = write_tiny_capture(tmp_path / "cap")
     (cap / "front.png").write_bytes(png_bomb(20000, 20000))
-    code = ("import resource, sys\n"
-            "from hairgraph import NodeError\n"
+    from campaign import PEAK_CODE
+
+    code = (PEAK_CODE + "from hairgraph import NodeError\n"
             "from hairgraph.nodes.capture import load_capture\n"
             f"try:\n    load_capture({str(cap)!r})\nexcept NodeError as e:\n    print(e)\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+            "print(_peak() // 1024)\n")
     p = run_python(code)
     assert p.returncode == 0, p.stderr
     message, peak_kib = p.stdout.strip().splitlines()
