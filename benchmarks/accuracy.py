@@ -66,7 +66,8 @@ def synthetic_graph(head_params: dict, groom_params: dict, *, strands: int, widt
 
 
 def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out: pathlib.Path,
-             report: bool, log, seed_inputs: dict | None = None, graph: pathlib.Path = SEED_GRAPH) -> dict:
+             report: bool, log, seed_inputs: dict | None = None, graph: pathlib.Path = SEED_GRAPH,
+             overrides: dict | None = None) -> dict:
     from hairgraph.nodes.capture import load_capture
     from hairgraph.nodes.eval import report_files, strand_metrics
 
@@ -77,7 +78,7 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
                                               height=height, seed=seed), out_dir=case_dir)
     truth = synth.outputs["truth"]
     t1 = time.perf_counter()
-    recon = hairgraph.execute(graph, inputs={**(seed_inputs or {}), "capture": str(case_dir / "capture"),
+    recon = hairgraph.execute(graph, overrides=overrides, inputs={**(seed_inputs or {}), "capture": str(case_dir / "capture"),
                                                      "strands": strands},
                               out_dir=case_dir / "reconstruction", outputs=["strands", "groom"],
                               inputs_from_text=True)  # --input values are text, as on the command line
@@ -89,7 +90,7 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
     t3 = time.perf_counter()
     metrics["case"] = {"name": name, "head": head_params, "groom": groom_params, "strands": strands,
                        "graph": str(graph.relative_to(ROOT) if graph.is_relative_to(ROOT) else graph),
-                       "seed_graph_inputs": dict(seed_inputs or {}),
+                       "seed_graph_inputs": dict(seed_inputs or {}), "overrides": dict(overrides or {}),
                        "photo_size": [width, height], "seed": seed,
                        "seconds": {"synthetic": t1 - t0, "reconstruction": t2 - t1, "metrics": t3 - t2}}
     log(f"{name}: synthetic {t1 - t0:.0f} s, reconstruction {t2 - t1:.0f} s, metrics {t3 - t2:.0f} s")
@@ -114,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report", action="store_true", help="write each case's HTML report under OUT/CASE/report")
     ap.add_argument("--input", action="append", default=[], metavar="NAME=VALUE",
                     help="an input of the graph, e.g. on_exit=pass or max_length=400 (repeatable)")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=JSON",
+                    help="a node parameter of the graph, e.g. grow.alpha_min=-1 (repeatable)")
     args = ap.parse_args(argv)
     seed_inputs = {}
     for item in args.input:
@@ -122,6 +125,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: --input {item!r} is not NAME=VALUE", file=sys.stderr)
             return 2
         seed_inputs[name] = value
+    overrides = {}
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep or "." not in name:
+            print(f"error: --set {item!r} is not NODE.PARAM=VALUE", file=sys.stderr)
+            return 2
+        try:
+            overrides[name] = json.loads(value)
+        except json.JSONDecodeError:
+            overrides[name] = value  # plain text, e.g. a choice
     from hairgraph.nodes.eval import metrics_table, suite_table
 
     hairgraph.load_plugins()
@@ -140,12 +153,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         results[name] = run_case(name, strands=args.strands, width=width, height=height, seed=args.seed,
                                  out=out, report=args.report, log=lambda m: print(m, file=sys.stderr),
-                                 seed_inputs=seed_inputs, graph=graph)
+                                 seed_inputs=seed_inputs, graph=graph, overrides=overrides)
         print(f"\n## {name} (done)\n{metrics_table(results[name])}", file=sys.stderr, flush=True)
         if args.json:  # after every case, so a long suite leaves what it finished
             pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
             pathlib.Path(args.json).write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
-    given = "".join(f", {k}={v}" for k, v in seed_inputs.items())
+    given = "".join(f", {k}={v}" for k, v in {**seed_inputs, **overrides}.items())
     shown = graph.relative_to(ROOT) if graph.is_relative_to(ROOT) else graph
     print(f"\nAccuracy of {shown}{given}, {args.strands} strands per case, photographs {width} x {height}, "
           f"1 mm segments (F1 signed / unsigned; consistency at 3 mm / 30 deg)\n")

@@ -95,7 +95,8 @@ class _Volume:
 
 def _inset_from_shell(state: np.ndarray, voxels: int) -> None:
     """Take the hair voxels within ``voxels`` voxel edges of the outside (neither hair nor
-    head: the shell side, not the scalp side) out of the hair volume, in place.
+    head: the shell side, not the scalp side) out of the region, in place. They stay in the
+    hair volume Omega_1, which ``on_exit="pass"`` may cross.
 
     The distance is a dilation alternating 6- and 26-connected steps, within 7% of the
     Euclidean one in every direction (an exact distance transform of a 35 M-voxel grid costs
@@ -107,8 +108,7 @@ def _inset_from_shell(state: np.ndarray, voxels: int) -> None:
     outside = (state & (HAIR | HEAD)) == 0
     for i in range(voxels):
         outside = ndimage.binary_dilation(outside, structure=ndimage.generate_binary_structure(3, 1 + 2 * (i % 2)))
-    near = outside & ((state & HAIR) != 0)
-    state[near] &= ~(IN_REGION | HAIR)
+    state[outside & ((state & HAIR) != 0)] &= ~IN_REGION
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -208,6 +208,8 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: 
             todo = todo[~found]
         if follow and len(todo):  # 1: follow w anywhere, 2: while inside Omega_1
             wt = w[todo]
+            if follow == 2:  # no flow at the tip (a root in a head voxel under used hair): along N
+                wt = np.where((_dot(wt, wt) > 0)[:, None], wt, nrm[todo])
             ww = _dot(wt, wt)
             t, wt = todo[ww > 0], wt[ww > 0]
             qf = p[t] + (step / np.sqrt(ww[ww > 0]))[:, None] * wt
@@ -469,12 +471,15 @@ def grow(field: FlowField, follicles: Follicles, *,
         "stop" the strand (method.md's reading: the end of the hair volume); "follow" w
         unmodified wherever it leads; "pass":
         follow w while the next point stays in the hair volume Omega_1, through voxels earlier
-        layers used (where few strands per layer leave pockets that would end strands early).
+        layers used (where few strands per layer leave pockets that would end strands early);
+        where the tip has no w (a root in a head voxel under earlier layers' voxels), along N.
     inset : float
-        Keep strands this far (mm, rounded to whole voxels) inside the shell: the
-        hair voxels that near the outside leave the hair volume before growth. A shell lies
-        outside the outermost hair (scanned threads over it, a closing, a visual hull), and
-        the paper's rule hugs it with layer 1; 0 (the paper) uses the whole volume.
+        Keep strands this far (mm, rounded to whole voxels) inside the shell: the hair
+        voxels that near the outside are taken out of the region Omega_1 before layer 1
+        grows (they stay in the hair volume, which "pass" may cross where the flow leads
+        there). A shell lies outside the outermost hair (scanned threads over it, a closing,
+        a visual hull), and eq 9's largest alpha hugs it with layer 1; 0 (the paper) starts
+        from the whole volume.
     backend : {"auto", "numpy", "opencl"}
         Implementation; "auto" takes OpenCL where a device exists.
 

@@ -117,6 +117,10 @@ inline int grow_step(float px, float py, float pz, int v, int *phase, float *q, 
         }
     }
     float ww = (wx * wx + wy * wy) + wz * wz;
+    if (g->follow == 2 && !(ww > 0.0f)) {  // no flow at the tip (a root in a head voxel): along N
+        wx = nx; wy = ny; wz = nz;
+        ww = (wx * wx + wy * wy) + wz * wz;
+    }
     if (g->follow && ww > 0.0f) {  // 1: follow w anywhere, 2: while in Omega_1
         float sc = step / sqrt(ww);
         qx = px + sc * wx; qy = py + sc * wy; qz = pz + sc * wz;

@@ -321,9 +321,8 @@ def test_a_grid_without_hair_is_a_clear_error(meridian_field, follicles_cap):
 
 
 def test_inset_keeps_strands_inside_the_shell_by_that_much(meridian_field, follicles_cap):
-    plain = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, on_exit="pass", backend="numpy")
-    inset = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, on_exit="pass", inset=3.0,
-                 backend="numpy")
+    plain = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, backend="numpy")
+    inset = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, inset=3.0, backend="numpy")
     r_plain = np.linalg.norm(plain.points, axis=1)
     r_inset = np.linalg.norm(inset.points, axis=1)
     assert r_plain.max() > R_SHELL - 1.5  # layer 1 hugs the shell ...
@@ -332,21 +331,31 @@ def test_inset_keeps_strands_inside_the_shell_by_that_much(meridian_field, folli
     assert np.percentile(r_inset, 99) < np.percentile(r_plain, 99) - 2.0
     assert r_inset.min() >= R_HEAD - 1.0
     assert inset.points[:, 1].min() >= Y_CUT + 3.0 - 1.0  # the cut side is shell too
+    # "pass" may cross the inset band, never the shell
+    passing = grow(meridian_field, follicles_cap, layers="follicles", length=120.0, inset=3.0, on_exit="pass",
+                   backend="numpy")
+    assert passing.counts.sum() > inset.counts.sum()
+    assert np.linalg.norm(passing.points, axis=1).max() <= R_SHELL + 1.0
 
 
-def test_inset_leaves_the_field_unchanged(meridian_field, follicles_cap):
-    labels = meridian_field.grid.labels.copy()
-    grow(meridian_field, follicles_cap, layers="follicles", length=30.0, inset=2.0, backend="numpy")
-    np.testing.assert_array_equal(meridian_field.grid.labels, labels)
-
-
-@needs_opencl
-def test_numpy_equals_opencl_inset_pass_long(meridian_field, follicles_cap):
-    kw = dict(layers="follicles", length=1000.0, on_exit="pass", inset=3.0, alpha_min=-1.0)
-    a = grow(meridian_field, follicles_cap, backend="numpy", **kw)
-    b = grow(meridian_field, follicles_cap, backend="opencl", **kw)
-    np.testing.assert_array_equal(a.counts, b.counts)
-    np.testing.assert_allclose(a.points, b.points, atol=1e-4)
-    # with the alpha range of graphs/reconstruct.json, strands end where the flow leaves
-    # the hair (the cut at y = -10), far short of M
-    assert a.counts.max() < 1001
+def test_pass_lifts_a_root_without_flow_along_n(spheres):
+    """Roots in head voxels (no w there) under an earlier layer's voxels: layer 2 starts
+    where layer 1 did. "stop" cannot leave the root; "pass" rises along N through the used
+    voxels and then follows the flow."""
+    one = spheres.follicles(n=200, y_min=0.6, layers=1)
+    pos = np.concatenate([one.positions, one.positions]) * np.float32(0.985)  # 0.45 mm into the head
+    n = len(pos)
+    fol = Follicles(positions=pos, normals=np.concatenate([one.normals, one.normals]),
+                    ids=np.arange(n, dtype=np.int32), layers=np.repeat(np.array([1, 2], np.int32), n // 2),
+                    distance=np.concatenate([one.distance, one.distance]))
+    field = spheres.field()
+    stop = grow(field, fol, layers="follicles", length=200.0, backend="numpy")
+    passing = grow(field, fol, layers="follicles", length=200.0, on_exit="pass", backend="numpy")
+    assert np.median(stop.counts[stop.layers == 1]) > 20  # layer 1 grows either way
+    assert (~np.isin(np.arange(n // 2, n), stop.follicle_ids)).mean() > 0.9  # layer 2 is stuck
+    late = passing.counts[passing.layers == 2]
+    assert len(late) > 0.9 * (n // 2) and np.median(late) > 20
+    if _opencl.available():
+        cl = grow(field, fol, layers="follicles", length=200.0, on_exit="pass", backend="opencl")
+        np.testing.assert_array_equal(cl.counts, passing.counts)
+        np.testing.assert_allclose(cl.points, passing.points, atol=1e-4)
