@@ -13,7 +13,6 @@ import argparse
 import concurrent.futures
 import dataclasses
 import glob
-import json
 import os
 import pathlib
 import sys

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import pathlib
 import signal
 import subprocess
 import sys
@@ -175,7 +174,6 @@ def _child() -> int:
             out.write(json.dumps(msg, default=str) + "\n")
             out.flush()
 
-    from . import _node  # noqa: F401
     from ._cache import Cache
     from ._errors import GraphError, HairgraphError
     from ._graph import Graph

@@ -350,7 +350,7 @@ def run_graph_fuzz(n: int, n_cli: int = 50, seed: int = 18) -> Tally:
 def run_cache_corruption(work: pathlib.Path) -> Tally:
     """Every object and entry of a cached run flipped, truncated, deleted, or swapped with
     another: the rerun must give the clean run's outputs, and the run after it be all hits."""
-    from hairgraph import Cache, execute, load_graph, load_plugins
+    from hairgraph import execute, load_graph, load_plugins
 
     load_plugins()
     t0 = time.perf_counter()

@@ -85,3 +85,36 @@ def test_a_batch_of_real_captures_one_with_a_hostile_head_mesh(tmp_path):
     assert rows == {"cap0": "ok", "cap1": "failed", "cap2": "ok"}
     assert "head.obj" in p.stdout and "vertex index 2147483648" in p.stdout
     assert (tmp_path / "out" / "cap2" / "capture.json").is_file()
+
+
+@pytest.mark.parametrize("group", [True, False])
+def test_ctrl_c_stops_an_isolated_batch_and_its_children(tmp_path, group):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    from faults_helpers import cli_env
+
+    shoot = tmp_path / "shoot"
+    for name in ("a", "b"):
+        (shoot / name).mkdir(parents=True)
+    g = tmp_path / "sleep.json"
+    g.write_text(json.dumps({"format": "hairgraph/1", "inputs": {"capture": {"type": "folder"}},
+                             "nodes": {"s": {"type": "faults.sleep", "params": {"path": "$inputs.capture"}}},
+                             "outputs": {"pid": "s.out"}}))
+    p = subprocess.Popen([sys.executable, "-m", "hairgraph", "batch", str(g), "--captures", str(shoot / "*"),
+                          "--no-cache", "--out", str(tmp_path / "out"), "--plain"], env=cli_env(),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(4)
+    children = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
+    assert children, "the capture runs in a child process"
+    if group:
+        os.killpg(p.pid, signal.SIGINT)  # Ctrl-C on a terminal reaches the whole process group
+    else:
+        p.send_signal(signal.SIGINT)  # the batch alone: it stops its children
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "interrupted" in err
+    for pid in children:
+        assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
