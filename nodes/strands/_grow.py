@@ -531,6 +531,12 @@ def grow(field: FlowField, follicles: Follicles, *,
             raise NodeError(f"layers must be at least 1, got {count}", input="layers")
         layer_of = assign_layers(distance, count)
     which = _opencl.resolve_backend(backend, "strands.grow")
+    # room for every strand at full length (pages never reached cost nothing but address
+    # space) and, in NumPy, a layer's rows at full length and their copy
+    row = int(np.floor(length / step + 1e-9)) + 1
+    widest = int(np.bincount(np.unique(layer_of, return_inverse=True)[1]).max())
+    ctx.check_memory(12.0 * row * (n + 2 * (widest if which == "numpy" else min(n, _OpenCLGrower.chunk))),
+                     what=f"{n} strands of up to {row} points", input="length")
     order = np.argsort(follicles.ids, kind="stable")  # follicle order
     ctx.log.info("growing %d strands in %d layers (%s, M = %.0f mm)", n, len(np.unique(layer_of)), which, length)
     points, counts, _ = grow_layers(field, np.asarray(follicles.positions, np.float32)[order], layer_of[order],

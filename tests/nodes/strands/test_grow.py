@@ -359,3 +359,10 @@ def test_pass_lifts_a_root_without_flow_along_n(spheres):
         cl = grow(field, fol, layers="follicles", length=200.0, on_exit="pass", backend="opencl")
         np.testing.assert_array_equal(cl.counts, passing.counts)
         np.testing.assert_allclose(cl.points, passing.points, atol=1e-4)
+
+
+def test_a_length_beyond_the_memory_budget_is_refused_before_growing(meridian_field, follicles_cap, monkeypatch):
+    monkeypatch.setenv("HAIRGRAPH_MEMORY_LIMIT", "64M")
+    with pytest.raises(NodeError) as e:
+        grow(meridian_field, follicles_cap, layers="follicles", length=1e7, backend="numpy")
+    assert e.value.input == "length" and "memory budget" in str(e.value)
