@@ -13,27 +13,28 @@ __all__ = ["clear_head", "push_out_of_mesh"]
 
 
 def _near_head(mesh: Mesh, points: np.ndarray, band: float) -> np.ndarray:
-    """Indices of the points that may lie inside the head or within ``band`` mm of it: a
-    voxelised head (1 mm, or coarser for large heads) and its distance transform rule out
-    the far points cheaply, so the exact tests only see the few near the surface."""
+    """Indices of the points that may lie inside the head or within ``band`` mm of it: the
+    head voxelised (1 mm, coarser for a large one) and dilated rules out the far points
+    cheaply, so the exact tests only see the few near the surface."""
     from scipy import ndimage
 
     from hairgraph.nodes.voxels import voxelize_solid
 
     lo, hi = mesh.bounds()
-    pad = band + 3.0
+    steps = 2  # margin voxels: a point within band of the surface lies within band + 2 edges
+    edge = max(1.0, float(np.prod(hi - lo + 2 * band)) ** (1 / 3) / 400.0)  # at most ~64 M voxels
+    pad = band + (steps + 2) * edge
     lo, hi = lo - pad, hi + pad
-    edge = max(1.0, float(np.prod(hi - lo)) ** (1 / 3) / 400.0)  # at most ~64 M voxels
     shape = tuple(int(s) for s in np.ceil((hi - lo) / edge).astype(int) + 1)
     inside = voxelize_solid(mesh, lo, edge, shape)
-    # distance (mm) of every voxel centre outside the head to the nearest centre inside
-    far = ndimage.distance_transform_edt(~inside) * edge
+    # 26-connected steps reach every voxel centre within (Chebyshev, so also Euclidean) distance
+    near_mask = ndimage.binary_dilation(inside, structure=np.ones((3, 3, 3), bool),
+                                        iterations=int(np.ceil(band / edge)) + steps)
     idx = np.floor((points - lo) / edge + 0.5).astype(np.int64)
     on_grid = np.all((idx >= 0) & (idx < np.array(shape)), axis=1)
     near = np.zeros(len(points), bool)
     i = idx[on_grid]
-    # a voxel centre within band + one voxel diagonal of the solid may hold a point within band
-    near[on_grid] = far[i[:, 0], i[:, 1], i[:, 2]] <= band + 2.0 * edge
+    near[on_grid] = near_mask[i[:, 0], i[:, 1], i[:, 2]]
     return np.flatnonzero(near)
 
 
@@ -99,7 +100,7 @@ def clear_head(strands: Strands, head: Mesh, *,
     point across the surface. The test here is exact (ray parity against the mesh,
     :func:`hairgraph.nodes.voxels.inside_mesh`, and closest points on its triangles), so
     "no point in the head" holds for the mesh itself, not its voxels. Points far from the
-    head are ruled out first on a voxelised head and its distance transform. Not in the
+    head are ruled out first on a voxelised, dilated head. Not in the
     paper (§6.2 keeps strands out of the head only through the voxel region).
 
     Examples
