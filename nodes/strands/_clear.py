@@ -21,7 +21,7 @@ def _near_head(mesh: Mesh, points: np.ndarray, band: float) -> np.ndarray:
     from hairgraph.nodes.voxels import voxelize_solid
 
     lo, hi = mesh.bounds()
-    steps = 2  # margin voxels: a point within band of the surface lies within band + 2 edges
+    steps = 2  # margin voxels: a point inside or within band lies within band + 2 edges of a centre inside
     edge = max(1.0, float(np.prod(hi - lo + 2 * band)) ** (1 / 3) / 400.0)  # at most ~64 M voxels
     pad = band + (steps + 2) * edge
     lo, hi = lo - pad, hi + pad
@@ -39,43 +39,47 @@ def _near_head(mesh: Mesh, points: np.ndarray, band: float) -> np.ndarray:
 
 
 def push_out_of_mesh(mesh: Mesh, points: np.ndarray, clearance: float) -> tuple[np.ndarray, int]:
-    """Move every point inside ``mesh``, or nearer its surface than ``clearance`` mm, to
-    ``clearance`` mm outside the nearest surface point (along the outward direction from it).
+    """Move every point inside ``mesh`` to ``clearance`` mm outside the nearest point of its
+    surface (along the outward direction from it).
 
     Returns the moved points (a float copy) and how many moved."""
     from hairgraph.nodes.scalp import closest_points
     from hairgraph.nodes.voxels import inside_mesh
 
     pts = np.array(points, np.float64)
-    cand = _near_head(mesh, pts, clearance)
+    cand = _near_head(mesh, pts, 0.0)
     if len(cand) == 0:
         return pts, 0
-    closest, face, dist = closest_points(mesh, pts[cand])
-    inside = inside_mesh(mesh, pts[cand])
-    move = inside | (dist < clearance)
-    if not move.any():
+    idx = cand[inside_mesh(mesh, pts[cand])]
+    if len(idx) == 0:
         return pts, 0
-    c, f, d, ins = closest[move], face[move], dist[move], inside[move]
-    away = pts[cand[move]] - c
-    # the outward direction: from the surface to an outside point, the reverse for one
-    # inside; the face normal where the point lies (almost) on the surface
-    normal = mesh.face_normals()[f]
-    direction = np.where(ins[:, None], -away, away)
+    c, f, d = closest_points(mesh, pts[idx])
+    # outward: from the point (inside) to the surface; the face normal where the point lies
+    # (almost) on the surface
+    direction = c - pts[idx]
     ok = d > 1e-6
     direction[ok] /= d[ok, None]
-    direction[~ok] = normal[~ok]
-    # a point exactly on the surface, or just inside where the mesh winds inward: take the
-    # side the inside test says is outside
-    pts[cand[move]] = c + clearance * direction
-    return pts, int(move.sum())
+    direction[~ok] = mesh.face_normals()[f[~ok]]
+    pushed = c + clearance * direction
+    # ray parity can misjudge a point a hair's breadth from the surface (a ray through an
+    # edge): a pushed point the test still finds inside went the wrong way, so it goes the
+    # other way; one still inside then takes its face's outward normal
+    for attempt in range(2):
+        wrong = np.flatnonzero(inside_mesh(mesh, pushed))
+        if len(wrong) == 0:
+            break
+        direction[wrong] = -direction[wrong] if attempt == 0 else mesh.face_normals()[f[wrong]]
+        pushed[wrong] = c[wrong] + clearance * direction[wrong]
+    pts[idx] = pushed
+    return pts, int(len(idx))
 
 
-@node("strands.clear_head", version=1)
+@node("strands.clear_head", version=2)
 def clear_head(strands: Strands, head: Mesh, *,
                clearance: Annotated[float, Range(0.0, 10.0, exclusive_min=True)] = 0.5,
                ctx: Context) -> Strands:
-    """Move every strand point that lies inside the head, or nearer it than ``clearance``,
-    to ``clearance`` mm outside the nearest point of the head's surface.
+    """Move every strand point that lies inside the head to ``clearance`` mm outside the
+    nearest point of the head's surface.
 
     Parameters
     ----------
@@ -84,23 +88,25 @@ def clear_head(strands: Strands, head: Mesh, *,
     head : Mesh
         The head mesh (closed or open: boundaries are capped for the inside test).
     clearance : float
-        The distance from the head surface every point keeps, mm. Roots, which lie on the
-        scalp, move out by this much.
+        How far outside the surface a point from inside lands, mm. Points outside the head
+        stay where they are, however near.
 
     Returns
     -------
     Strands
         The same strands (counts, ids, layers, widths, colours) with no point inside the
-        head or within ``clearance`` of it.
+        head.
 
     Notes
     -----
     Growth runs on voxels: a voxel counts as hair when its centre lies outside the head, so
     a strand may cut a corner of the head inside a boundary voxel, and smoothing may pull a
     point across the surface. The test here is exact (ray parity against the mesh,
-    :func:`hairgraph.nodes.voxels.inside_mesh`, and closest points on its triangles), so
-    "no point in the head" holds for the mesh itself, not its voxels. Points far from the
-    head are ruled out first on a voxelised, dilated head. Not in the
+    :func:`hairgraph.nodes.voxels.inside_mesh`, then closest points on its triangles for
+    the points inside), so "no point in the head" holds for the mesh itself, not its voxels;
+    a pushed point the parity test still finds inside (a ray through an edge) is pushed the
+    other way. Points far from the head are ruled out first on a voxelised, dilated head
+    (only the few near the surface meet the exact tests). Not in the
     paper (§6.2 keeps strands out of the head only through the voxel region).
 
     Examples
@@ -113,7 +119,7 @@ def clear_head(strands: Strands, head: Mesh, *,
     if len(pts) and not np.all(np.isfinite(pts)):
         raise NodeError("strand points are not all finite", input="strands")
     moved_pts, moved = push_out_of_mesh(head, pts, clearance)
-    ctx.log.info("clear_head: %d of %d points (%.3f%%) moved to %.2f mm outside the head", moved, len(pts),
+    ctx.log.info("clear_head: %d of %d points (%.3f%%) inside the head moved to %.2f mm outside it", moved, len(pts),
                  100.0 * moved / max(len(pts), 1), clearance)
     return Strands(points=moved_pts.astype(np.float32), counts=strands.counts, follicle_ids=strands.follicle_ids,
                    layers=strands.layers, widths=strands.widths, colors=strands.colors)

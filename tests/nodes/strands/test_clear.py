@@ -1,4 +1,4 @@
-"""strands.clear_head: no strand point inside the head mesh or nearer it than the clearance."""
+"""strands.clear_head: no strand point inside the head mesh; points inside land the clearance outside."""
 
 import numpy as np
 import pytest
@@ -24,7 +24,7 @@ def _strands(points, counts):
                    widths=np.full(int(counts.sum()), 0.08, np.float32))
 
 
-def test_points_inside_and_too_near_move_out_the_rest_stay(head):
+def test_points_inside_move_out_the_rest_stay(head):
     rng = np.random.default_rng(3)
     d = rng.normal(size=(3000, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -34,14 +34,14 @@ def test_points_inside_and_too_near_move_out_the_rest_stay(head):
     # the mesh is a polyhedron inside the sphere: measure against it exactly
     assert not inside_mesh(head, out.points).any()
     from hairgraph.nodes.scalp import closest_points
-    dist = closest_points(head, out.points)[2]
-    assert dist.min() >= 0.5 - 1e-3
-    # far points are untouched, bit for bit; near ones keep their direction from the centre
-    far = closest_points(head, s.points)[2] > 0.5
-    far &= ~inside_mesh(head, s.points)
-    np.testing.assert_array_equal(out.points[far], s.points[far])
-    moved = ~far
-    assert moved.sum() > 500
+    was_inside = inside_mesh(head, s.points)
+    assert was_inside.sum() > 1000
+    dist = closest_points(head, out.points[was_inside])[2]
+    np.testing.assert_allclose(dist, 0.5, atol=1e-3)
+    # points outside are untouched, bit for bit, however near; moved ones keep their
+    # direction from the centre
+    np.testing.assert_array_equal(out.points[~was_inside], s.points[~was_inside])
+    moved = was_inside
     cos = np.einsum("ij,ij->i", out.points[moved], s.points[moved]) / (
         np.linalg.norm(out.points[moved], axis=1) * np.linalg.norm(s.points[moved], axis=1))
     assert cos.min() > 0.99
@@ -49,9 +49,9 @@ def test_points_inside_and_too_near_move_out_the_rest_stay(head):
     np.testing.assert_array_equal(out.widths, s.widths)
 
 
-def test_roots_on_the_scalp_sit_at_the_clearance(head):
+def test_roots_just_under_the_scalp_sit_at_the_clearance(head):
     v = head.vertices[:50]
-    s = _strands(np.repeat(v, 2, axis=0) * np.tile([[1.0], [1.2]], (50, 1)), [2] * 50)
+    s = _strands(np.repeat(v, 2, axis=0) * np.tile([[0.995], [1.2]], (50, 1)), [2] * 50)
     out = clear_head(s, head, clearance=0.3)
     roots = out.points[out.offsets[:-1]]
     np.testing.assert_allclose(np.linalg.norm(roots, axis=1), R + 0.3, atol=1e-3)
