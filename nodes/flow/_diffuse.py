@@ -13,17 +13,32 @@ from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_SCALP, FlowField, VoxelGrid
 __all__ = ["diffuse_inward", "laplace_fill"]
 
 
+def _coarsen(hair: np.ndarray, fixed: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid of 2 x 2 x 2 blocks: hair where any voxel is, fixed where any is, with the mean
+    of the block's fixed values."""
+    pad = [(0, s % 2) for s in hair.shape]
+    h, f = np.pad(hair, pad), np.pad(fixed, pad)
+    v = np.pad(np.where(fixed[..., None], values, 0.0), pad + [(0, 0)])
+    X, Y, Z = (s // 2 for s in h.shape)
+    blocks = lambda a: a.reshape(X, 2, Y, 2, Z, 2, *a.shape[3:])  # noqa: E731
+    count = blocks(f).sum(axis=(1, 3, 5))
+    total = blocks(v).sum(axis=(1, 3, 5))
+    return blocks(h).any(axis=(1, 3, 5)), count > 0, total / np.maximum(count, 1)[..., None]
+
+
 def laplace_fill(hair: np.ndarray, fixed: np.ndarray, values: np.ndarray, *, tolerance: float = 1e-4,
-                 max_iterations: int = 500) -> tuple[np.ndarray, int, bool]:
+                 max_iterations: int = 500, levels: int = 1) -> tuple[np.ndarray, int, bool]:
     """Harmonic interpolation of ``values`` (X, Y, Z, C) from the ``fixed`` voxels into the
     rest of ``hair`` (both (X, Y, Z) bool): the discrete Laplace equation on the 6-connected
     hair voxels, Dirichlet at ``fixed``, no flux across the region's other boundary (Neumann).
 
     Solved per channel by conjugate gradients (``scipy.sparse.linalg.cg``, Jacobi
-    preconditioner) from the nearest fixed voxel's value. Free voxels whose connected part
-    holds no fixed voxel keep that start value (the nearest fixed voxel's). Returns the
-    filled values (a copy; outside ``hair`` unchanged), the largest iteration count and
-    whether every channel reached ``tolerance`` (relative residual).
+    preconditioner). The start is the solution on a grid of 2 x 2 x 2 blocks when ``levels``
+    > 1 (solved the same way, recursively: the slow, smooth part of the solution is cheap
+    there), else the nearest fixed voxel's value. Free voxels whose connected part holds no
+    fixed voxel take the nearest fixed voxel's value. Returns the filled values (a copy;
+    outside ``hair`` unchanged), the largest iteration count on the finest grid and whether
+    every channel reached ``tolerance`` (relative residual).
     """
     from scipy import ndimage, sparse
     from scipy.sparse.linalg import LinearOperator, cg
@@ -36,24 +51,31 @@ def laplace_fill(hair: np.ndarray, fixed: np.ndarray, values: np.ndarray, *, tol
     free = hair & ~fixed
     if not free.any():
         return out, 0, True
-    # start: the nearest fixed voxel's value
-    _, near = ndimage.distance_transform_edt(~fixed, return_indices=True)
-    src = tuple(near[a][free] for a in range(3))
-    out[free] = out[src]
-    # free voxels cut off from every fixed one keep the start value
     parts, _ = ndimage.label(hair)
     anchored = np.zeros(parts.max() + 1, bool)
     anchored[np.unique(parts[fixed])] = True
     solve = free & anchored[parts]
-    number = np.full(hair.shape, -1, np.int64)
-    number[solve] = np.arange(int(solve.sum()))
+    if (free & ~solve).any():  # cut off from every fixed voxel: the nearest one's value
+        _, near = ndimage.distance_transform_edt(~fixed, return_indices=True)
+        lost = free & ~solve
+        out[lost] = out[tuple(near[a][lost] for a in range(3))]
+        del near
     n = int(solve.sum())
     if n == 0:
         return out, 0, True
-    rows, cols = [], []
-    degree = np.zeros(n)
-    rhs = np.zeros((n, out.shape[-1]))
     idx = np.argwhere(solve)
+    if levels > 1 and min(hair.shape) >= 8:
+        coarse, _, _ = laplace_fill(*_coarsen(hair, fixed, out), tolerance=tolerance,
+                                    max_iterations=max_iterations, levels=levels - 1)
+        x0 = coarse[tuple((idx // 2).T)]
+    else:
+        _, near = ndimage.distance_transform_edt(~fixed, return_indices=True)
+        x0 = out[tuple(near[a][solve] for a in range(3))]
+        del near
+    number = np.full(hair.shape, -1, np.int64)
+    number[solve] = np.arange(n)
+    rows, cols, fixed_rows, fixed_src = [], [], [], []
+    degree = np.zeros(n)
     shape = np.array(hair.shape)
     for axis in range(3):
         for step in (-1, 1):
@@ -64,25 +86,28 @@ def laplace_fill(hair: np.ndarray, fixed: np.ndarray, values: np.ndarray, *, tol
             t = tuple(nb.T)
             in_hair = hair[t]
             me, t = me[in_hair], tuple(a[in_hair] for a in t)
-            degree[me] += 1
+            degree += np.bincount(me, minlength=n)
             other = number[t]
             unknown = other >= 0
             rows.append(me[unknown])
             cols.append(other[unknown])
-            np.add.at(rhs, me[~unknown], out[tuple(a[~unknown] for a in t)])
+            fixed_rows.append(me[~unknown])
+            fixed_src.append(np.ravel_multi_index(tuple(a[~unknown] for a in t), hair.shape))
     rows, cols = np.concatenate(rows), np.concatenate(cols)
+    fixed_rows, fixed_src = np.concatenate(fixed_rows), np.concatenate(fixed_src)
+    flat = out.reshape(-1, out.shape[-1])
     a = sparse.csr_matrix((np.full(len(rows), -1.0), (rows, cols)), shape=(n, n)) + sparse.diags(degree)
     inv_deg = 1.0 / degree
     pre = LinearOperator((n, n), matvec=lambda x: inv_deg * x, dtype=np.float64)
-    x0 = out[solve]
     worst, converged = 0, True
     for c in range(out.shape[-1]):
+        rhs = np.bincount(fixed_rows, flat[fixed_src, c], n)
         count = [0]
 
         def tick(_x, count=count):
             count[0] += 1
 
-        x, info = cg(a, rhs[:, c], x0=x0[:, c], rtol=tolerance, maxiter=max_iterations, M=pre, callback=tick)
+        x, info = cg(a, rhs, x0=x0[:, c], rtol=tolerance, maxiter=max_iterations, M=pre, callback=tick)
         x0[:, c] = x
         worst = max(worst, count[0])
         converged &= info == 0
@@ -92,12 +117,14 @@ def laplace_fill(hair: np.ndarray, fixed: np.ndarray, values: np.ndarray, *, tol
 
 @node("flow.diffuse_inward", version=1)
 def diffuse_inward(field: FlowField, *,
-                   tolerance: Annotated[float, Range(0.0, 1.0, exclusive_min=True)] = 1e-4,
+                   tolerance: Annotated[float, Range(0.0, 1.0, exclusive_min=True)] = 1e-3,
                    max_iterations: Annotated[int, Range(1, None)] = 500,
+                   levels: Annotated[int, Range(1, 6)] = 3,
                    scalp: Literal["free", "tangent"] = "free",
                    ctx: Context) -> FlowField:
-    """Fill every hair voxel with a flow that blends the given (surface) flow smoothly inward:
-    the solution of the Laplace equation with the defined voxels as boundary values.
+    """Fill every hair voxel with a Laplace blend of the given (surface) flow.
+
+    The solution of the Laplace equation with the defined voxels as boundary values.
 
     Parameters
     ----------
@@ -108,6 +135,9 @@ def diffuse_inward(field: FlowField, *,
         Relative residual at which conjugate gradients stop.
     max_iterations : int
         Most conjugate-gradient iterations per vector component.
+    levels : int
+        Grids solved, coarsest first (each of 2 x 2 x 2 blocks of the next), each starting
+        the next: 1 solves on the voxels alone (slow on large grids).
     scalp : {"free", "tangent"}
         ``free``: no condition at the head (no flux across it); ``tangent``: the voxels next
         to the scalp (``VOXEL_SCALP``) lose the component along their normal, so the flow
@@ -127,7 +157,7 @@ def diffuse_inward(field: FlowField, *,
     (the head, open ends); the result is normalised. Where the blended vector vanishes (flows
     that cancel) or a part of the region holds no defined voxel, the nearest defined voxel's
     vector is used. The solve is ``scipy.sparse.linalg.cg`` with a Jacobi preconditioner,
-    started from the nearest defined voxel's vector.
+    started from the solution on coarser grids (``levels``; see :func:`laplace_fill`).
 
     Examples
     --------
@@ -144,7 +174,7 @@ def diffuse_inward(field: FlowField, *,
         raise NodeError("the flow field has no defined hair voxel to diffuse from", input="field")
     ctx.progress(0, 2, "Laplace solve")
     filled, iterations, converged = laplace_fill(hair, defined, vectors, tolerance=tolerance,
-                                                 max_iterations=max_iterations)
+                                                 max_iterations=max_iterations, levels=levels)
     if scalp == "tangent":
         at_scalp = hair & ~defined & ((grid.labels & VOXEL_SCALP) != 0)
         nrm = np.asarray(grid.normals, np.float64)[at_scalp]

@@ -68,8 +68,9 @@ def surface_tensor(samples: FlowSamples, grid: VoxelGrid, *,
                    estimate: Literal["tensor", "mean"] = "tensor",
                    sign_radius: Annotated[float, Range(0.0, None)] = 0.0,
                    ctx: Context) -> FlowField:
-    """The flow of each shell-surface voxel from the nearby samples: a Gaussian-weighted,
-    confidence-weighted orientation tensor over a radius that grows only where samples are few.
+    """The flow of each shell-surface voxel: a confidence-weighted orientation tensor of the samples.
+
+    A Gaussian kernel over a radius that grows only where samples are few (in place of eq 6).
 
     Parameters
     ----------

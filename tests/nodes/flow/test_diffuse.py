@@ -122,3 +122,17 @@ def test_errors(spheres):
         diffuse_inward(FlowField(grid, np.zeros(grid.shape + (3,), np.float32), np.zeros(grid.shape, bool)))
     with pytest.raises(NodeError, match="shape"):
         diffuse_inward(FlowField(grid, np.zeros((3, 3, 3, 3), np.float32), (grid.labels & VOXEL_HAIR) != 0))
+
+
+def test_coarse_grids_only_change_the_start():
+    """levels > 1 starts from coarser solutions; the converged answer is the same."""
+    rng = np.random.default_rng(2)
+    hair = np.zeros((24, 20, 18), bool)
+    hair[2:22, 2:18, 2:16] = True
+    hair[8:12, 6:14, 5:12] = False  # a hole (the head)
+    fixed = hair & ~np.pad(np.ones((16, 12, 10), bool), ((4, 4), (4, 4), (4, 4)))
+    values = rng.standard_normal(hair.shape + (3,))
+    one, _, ok1 = laplace_fill(hair, fixed, values, tolerance=1e-10, max_iterations=2000, levels=1)
+    three, _, ok3 = laplace_fill(hair, fixed, values, tolerance=1e-10, max_iterations=2000, levels=3)
+    assert ok1 and ok3
+    np.testing.assert_allclose(three[hair], one[hair], atol=1e-6)
