@@ -102,6 +102,26 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
     return metrics
 
 
+def parse_assignments(items: list[str], flag: str, *, parse: bool = False) -> dict | None:
+    """``NAME=VALUE`` items as a dict (values as text, or as JSON where ``parse``: plain text
+    where it is no JSON, e.g. a choice); None, with the error printed, for a malformed one."""
+    out: dict = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name or (flag == "--set" and "." not in name):
+            shape = "NODE.PARAM=VALUE" if flag == "--set" else "NAME=VALUE"
+            print(f"error: {flag} {item!r} is not {shape}", file=sys.stderr)
+            return None
+        if parse:
+            try:
+                out[name] = json.loads(value)
+                continue
+            except json.JSONDecodeError:
+                pass
+        out[name] = value
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--graph", default=str(SEED_GRAPH),
@@ -118,23 +138,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=JSON",
                     help="a node parameter of the graph, e.g. grow.alpha_min=-1 (repeatable)")
     args = ap.parse_args(argv)
-    seed_inputs = {}
-    for item in args.input:
-        name, sep, value = item.partition("=")
-        if not sep:
-            print(f"error: --input {item!r} is not NAME=VALUE", file=sys.stderr)
-            return 2
-        seed_inputs[name] = value
-    overrides = {}
-    for item in args.set:
-        name, sep, value = item.partition("=")
-        if not sep or "." not in name:
-            print(f"error: --set {item!r} is not NODE.PARAM=VALUE", file=sys.stderr)
-            return 2
-        try:
-            overrides[name] = json.loads(value)
-        except json.JSONDecodeError:
-            overrides[name] = value  # plain text, e.g. a choice
+    seed_inputs = parse_assignments(args.input, "--input")
+    overrides = parse_assignments(args.set, "--set", parse=True)
+    if seed_inputs is None or overrides is None:
+        return 2
     from hairgraph.nodes.eval import metrics_table, suite_table
 
     hairgraph.load_plugins()

@@ -636,13 +636,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--input", action="append", default=[], metavar="NAME=VALUE",
                     help="an input of the graph, e.g. on_exit=pass or max_length=400 (repeatable)")
     args = ap.parse_args(argv)
-    given = {}
-    for item in args.input:
-        key, sep, value = item.partition("=")
-        if not sep:
-            print(f"error: --input {item!r} is not NAME=VALUE", file=sys.stderr)
-            return 2
-        given[key] = value
+    given = accuracy.parse_assignments(args.input, "--input")
+    if given is None:
+        return 2
     hairgraph.load_plugins()
     names = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in names if c not in accuracy.CASES]
