@@ -262,6 +262,33 @@ def _first_non_finite(value, path=()):
     return None
 
 
+#: a view whose photograph the head covers less of than this (pixels across) sees nothing of it
+MIN_HEAD_PIXELS = 8.0
+
+
+def _check_head_in_view(reader, i: int, view, head) -> None:
+    """The head must lie in front of a view's camera and cover some of its photograph:
+    a degenerate pose (t = 0: the camera at the origin, inside the head; a camera 1e308 mm
+    away) otherwise runs on with no hair seen in that view."""
+    depth = view.camera.to_camera(head.vertices)[:, 2]
+    behind = int(np.count_nonzero(~(depth > 0)))
+    # a head mesh may reach past a close camera (a neck, a torso): a quarter is a camera inside
+    if behind > len(depth) // 4:
+        raise reader.fail(["views", i, "camera"],
+                          f"view {view.name!r}: {behind} of {len(depth)} head mesh vertices lie behind the camera "
+                          f"(is the camera inside the head, or its pose wrong?)")
+    with np.errstate(all="ignore"):
+        px = view.camera.project(head.vertices[depth > 0])
+    finite = np.all(np.isfinite(px), axis=1)
+    cam = view.camera
+    lo, hi = (px[finite].min(axis=0), px[finite].max(axis=0)) if finite.any() else (np.zeros(2), np.zeros(2))
+    size = float(np.max(hi - lo)) if finite.all() else 0.0
+    if not size >= MIN_HEAD_PIXELS:
+        raise reader.fail(["views", i, "camera"],
+                          f"view {view.name!r}: the head projects {size:.3g} px across in its {cam.width} x "
+                          f"{cam.height} photograph: the camera's pose or intrinsics are wrong")
+
+
 #: parting strokes longer than this are used, with a warning
 MAX_STROKE_POINTS = 100_000
 
@@ -361,6 +388,7 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
                                   f"view {view.name!r}: landmark(s) {', '.join(behind[:5])}"
                                   f"{' ...' if len(behind) > 5 else ''} lie behind the camera, which sees them in "
                                   f"its photograph (is the camera inside the head, or its pose wrong?)")
+        _check_head_in_view(reader, i, view, head)
         if ctx is not None:
             if rms is not None:
                 ctx.log.info("view %s: pose solved from %d landmarks, RMS reprojection error %.3f px",

@@ -212,3 +212,18 @@ def test_image_size_disagreeing_with_its_camera(folder):
 def test_mask_size_disagreeing_with_its_image(folder):
     write_image(folder / "front_mask.png", np.zeros((10, 10), np.float32))
     expect_error(folder, "views[0].mask:", "front_mask.png", "10 x 10")
+
+
+@pytest.mark.parametrize("t, words", [
+    ([0.0, 0.0, 0.0], ["head mesh vertices lie behind the camera", "inside the head"]),
+    ([1e308, 1e308, 1e308], ["the head projects", "pose or intrinsics are wrong"]),
+    ([0.0, 0.0, 1e9], ["the head projects", "px across"]),
+])
+def test_degenerate_camera_poses_are_refused(folder, t, words):
+    """Without landmarks to contradict it, a given camera that cannot see the head."""
+    def change(d):
+        d["views"][0]["camera"]["t"] = t
+        d["views"][0].pop("landmarks", None)
+    edit(folder, change)
+    text = expect_error(folder, *words)
+    assert "views[0].camera" in text
