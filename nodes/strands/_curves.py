@@ -6,7 +6,7 @@ from typing import Annotated
 
 import numpy as np
 
-from hairgraph import NodeError, Range, node
+from hairgraph import Context, NodeError, Range, node
 from hairgraph.nodes.types import Strands
 
 __all__ = ["resample", "smooth", "resample_polylines"]
@@ -58,7 +58,7 @@ def _check(strands: Strands) -> None:
 
 @node("strands.resample", version=1)
 def resample(strands: Strands, *, segment_length: Annotated[float | None, Range(0.0, None, exclusive_min=True)] = 1.0,
-             count: Annotated[int | None, Range(2, None)] = None) -> Strands:
+             count: Annotated[int | None, Range(2, None)] = None, ctx: Context) -> Strands:
     """Resample every strand evenly along its arc length.
 
     Parameters
@@ -92,6 +92,15 @@ def resample(strands: Strands, *, segment_length: Annotated[float | None, Range(
     _check(strands)
     if count is None and segment_length is None:
         raise NodeError("give segment_length or count", input="segment_length")
+    # the new points (float64 while interpolating, float32 out) and their interpolation
+    # weights, about 64 bytes a point, before anything is allocated
+    if count is not None:
+        new_points, asked = float(len(strands.counts)) * count, "count"
+    else:
+        a, b = strands.segments()
+        length = float(np.sqrt(np.einsum("ij,ij->i", b - a, b - a, dtype=np.float64)).sum())
+        new_points, asked = length / segment_length + 2.0 * len(strands.counts), "segment_length"
+    ctx.check_memory(64.0 * new_points, what=f"{new_points:.3g} resampled strand points", input=asked)
     pts, counts, widths = resample_polylines(strands.points, strands.counts, segment_length=segment_length,
                                              count=count, values=strands.widths)
     return Strands(

@@ -225,6 +225,10 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
 
     if len(strands) == 0:
         raise NodeError("the groom has no strands", input="strands")
+    # five photographs and masks kept (16 bytes a pixel each) and one render's buffers
+    # (about 64 bytes a pixel) at a time
+    ctx.check_memory(float(width) * height * (5 * 16 + 64), what=f"five {width} x {height} photographs",
+                     input="width")
     curve = np.asarray(head.parting if parting is None else parting.points, np.float64)
     cap, truth = build_capture(head, strands, curve, width=width, height=height, shell_kind=shell,
                                camera_noise_deg=camera_noise_deg, camera_noise_mm=camera_noise_mm,

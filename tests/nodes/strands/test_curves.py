@@ -75,3 +75,18 @@ def test_smooth_reduces_noise_without_shrinking():
     np.testing.assert_array_equal(sm.points[tips], noisy.points[tips])
     np.testing.assert_array_equal(sm.follicle_ids, noisy.follicle_ids)
     np.testing.assert_array_equal(sm.layers, noisy.layers)
+
+
+def test_resampling_beyond_the_memory_budget_is_refused_before_allocating(monkeypatch):
+    from hairgraph import NodeError
+
+    s = Strands(np.array([[0, 0, 0], [0, 300, 0]], np.float32), np.array([2], np.int32),
+                np.array([0], np.int32), np.array([1], np.int32))
+    monkeypatch.setenv("HAIRGRAPH_MEMORY_LIMIT", "64M")
+    with pytest.raises(NodeError) as e:
+        resample(s, segment_length=1e-6)  # 3e8 points
+    assert e.value.input == "segment_length" and "memory budget" in str(e.value)
+    with pytest.raises(NodeError) as e:
+        resample(s, count=10**8)
+    assert e.value.input == "count"
+    assert resample(s, segment_length=1.0).counts.tolist() == [301]  # within the budget

@@ -141,3 +141,13 @@ def test_traces_and_noise(synthetic_head, small_groom, shot):
              for a, b in zip(cap.views, shot.capture.views)]
     assert 0.05 < np.mean(moved) < 2.0
     assert "capture/traces.json" in out.files.names and "capture/truth/groom.usda" in out.files.names
+
+
+def test_photographs_beyond_the_memory_budget_are_refused_before_rendering(synthetic_head, small_groom,
+                                                                          monkeypatch):
+    from hairgraph import NodeError
+
+    monkeypatch.setenv("HAIRGRAPH_MEMORY_LIMIT", "2G")
+    with pytest.raises(NodeError) as e:  # the schema's maximum: 16384 x 16384, about 38 GB
+        capture(synthetic_head, small_groom.strands, small_groom.parting, width=16384, height=16384, folder="")
+    assert e.value.input == "width" and "memory budget" in str(e.value)
