@@ -189,8 +189,9 @@ def check_store_and_outputs(cache_dir, out_dir, expected: dict[str, bytes]) -> N
         for o in entry["outputs"].values():
             assert (cache_dir / "objects" / o["object"][:2] / o["object"]).is_file()
     for p in out_dir.rglob("*"):
-        if p.is_file() and not p.name.startswith(".tmp-"):
-            rel = p.relative_to(out_dir).as_posix()
+        rel = p.relative_to(out_dir).as_posix()
+        # a killed run's staging folder is not an output (the next write removes it)
+        if p.is_file() and not p.name.startswith(".tmp-") and not rel.startswith(".hairgraph-staging-"):
             assert p.read_bytes() == expected[rel], f"partial output file {rel}"
 
 
