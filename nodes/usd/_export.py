@@ -17,7 +17,6 @@ from numpy to Vt in one call each (``Vt.*Array.FromNumpy``): no per-curve Python
 from __future__ import annotations
 
 import pathlib
-import tempfile
 
 import numpy as np
 
@@ -232,8 +231,9 @@ def groom_layers(strands: Strands, *, head: Mesh | None = None, follicles: Folli
     curve_args = dict(scale=scale, curve_type=curve_type, basis=basis, wrap=wrap,
                       resample_to=resample_to, root_width=root_width, tip_width=tip_width)
 
-    with tempfile.TemporaryDirectory(prefix="hairgraph-usd-") as tmp:
-        root = pathlib.Path(tmp)
+    from .._scratch import scratch_dir
+
+    with scratch_dir("usd-export") as root:
         (root / "layers").mkdir()
         written: list[str] = []
 

@@ -278,12 +278,13 @@ def validate(layers: Files | None = None, *, path: File | None = None, root: str
     --------
     >>> report = validate(export_groom(strands))  # doctest: +SKIP
     """
-    import tempfile
     import pathlib
+
+    from .._scratch import scratch_dir
 
     if (layers is None) == (path is None):
         raise NodeError("give exactly one of the layers input and the path parameter", input="layers")
-    with tempfile.TemporaryDirectory(prefix="hairgraph-validate-") as tmp:
+    with scratch_dir("usd-validate") as tmp:
         if layers is not None:
             base = pathlib.Path(tmp)
             for n, blob in layers.items():
