@@ -115,36 +115,15 @@ def layer_bands(layers: np.ndarray, bands: int = BANDS) -> tuple[np.ndarray, lis
 # --------------------------------------------------------------------------- stop reasons
 
 
-def _tip_frame(vol, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """w and N at points p as the growth reads them (grow.cl / _grow_layer_numpy, float32)."""
-    from hairgraph.nodes.strands._grow import FLOW, _dot
-
-    v = vol.voxel_of(p)
-    inside = v >= 0
-    vv = np.where(inside, v, 0)
-    zero, one = np.float32(0), np.float32(1)
-    nrm = np.where(inside[:, None], vol.normals[vv], zero)
-    w = np.where((inside & ((vol.state[vv] & FLOW) != 0))[:, None], vol.flow[vv], zero)
-    no_normal = ~(_dot(nrm, nrm) > 0)
-    if no_normal.any():  # radial from the head centre, as the growth does
-        d = p[no_normal] - vol.center
-        l2 = _dot(d, d)
-        ok = l2 > 0
-        radial = np.zeros_like(d)
-        radial[ok] = d[ok] * (one / np.sqrt(l2[ok]))[:, None]
-        nrm[no_normal] = radial
-    return w, nrm
+#: ``on_exit`` -> the growth's follow code (grow_layers)
+FOLLOW_MODES = {"stop": 0, "follow": 1, "pass": 2}
 
 
-#: ``on_exit`` -> the growth's follow code (grow_layers); "slide" where the growth has it
-FOLLOW_MODES = {"stop": 0, "follow": 1, "pass": 2, "slide": 3}
-
-
-def _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow: int, follow_mask, hair_vol) -> np.ndarray:
+def _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow: int, follow_mask) -> np.ndarray:
     """Whether any next point the growth would try from p lies where ``vol.state`` has its
     IN_REGION bit: eq 9's alphas, the steering turns, and ``on_exit``'s way on (a step along
-    w inside ``follow_mask`` bits for "pass", anywhere for "follow"; for "slide" eq 9's alphas
-    inside ``hair_vol``'s region, Omega_1)."""
+    w inside ``follow_mask`` bits for "pass", along N where w is 0, as the growth does;
+    anywhere for "follow")."""
     from hairgraph.nodes.strands._grow import _dot, _first_inside, _turned
 
     none = len(table)
@@ -154,9 +133,9 @@ def _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow: int, follo
         plus, minus = _turned(w, nrm, turn)
         hit |= _first_inside(vol, p, plus, nrm, table, step)[0] < none
         hit |= _first_inside(vol, p, minus, nrm, table, step)[0] < none
-    if follow == 3:
-        hit |= _first_inside(hair_vol, p, w, nrm, table, step)[0] < none
-    elif follow:
+    if follow:
+        if follow == 2:
+            w = np.where((_dot(w, w) > 0)[:, None], w, nrm)
         ww = _dot(w, w)
         moving = ww > 0
         if follow == 1:
@@ -199,7 +178,7 @@ def replay_growth(field, grown, follicles, layer_of_follicle: np.ndarray, params
     from hairgraph.nodes.strands._grow import (HAIR, IN_REGION, _Volume, alpha_candidates, alpha_table,
                                                steering_turns)
 
-    vol = _Volume(field)
+    vol = _Volume(field, params.get("inset", 0.0))
     step = np.float32(params["step"])
     max_steps = int(np.floor(params["length"] / params["step"] + 1e-9))
     table = alpha_table(alpha_candidates(params["alpha_min"], params["alpha_max"], params["alpha_steps"]))
@@ -207,11 +186,11 @@ def replay_growth(field, grown, follicles, layer_of_follicle: np.ndarray, params
     if params["on_exit"] not in FOLLOW_MODES:
         raise SystemExit(f"error: the replay does not know on_exit={params['on_exit']!r}")
     follow = FOLLOW_MODES[params["on_exit"]]
-    base = vol.state.copy()  # IN_REGION | HAIR on every hair voxel: Omega_1
-    vol_1 = copy.copy(vol)  # the candidate test against Omega_1
-    vol_1.state = base
-    vol.state = base.copy()  # Omega_l, shrinking layer by layer
+    base = vol.state.copy()  # the region before layer 1 (Omega_1 less any inset band)
     hair = (base & HAIR) != 0
+    vol_1 = copy.copy(vol)  # the candidate test against the hair volume Omega_1
+    vol_1.state = np.where(hair, base | IN_REGION, base)
+    vol.state = base.copy()  # Omega_l, shrinking layer by layer
     counts = np.asarray(grown.counts, np.int64)
     offsets = np.concatenate([[0], np.cumsum(counts)])
     points = np.asarray(grown.points, np.float32)
@@ -234,9 +213,9 @@ def replay_growth(field, grown, follicles, layer_of_follicle: np.ndarray, params
         stopped = mine[~full]
         if len(stopped):
             p = tips[stopped]
-            w, nrm = _tip_frame(vol, p)
-            in_region = _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow, HAIR, vol_1)
-            in_volume = _any_candidate_inside(vol_1, p, w, nrm, table, step, turns, follow, HAIR, vol_1)
+            w, nrm = vol.tip_frame(p)
+            in_region = _any_candidate_inside(vol, p, w, nrm, table, step, turns, follow, HAIR)
+            in_volume = _any_candidate_inside(vol_1, p, w, nrm, table, step, turns, follow, HAIR)
             no_flow = ~(np.einsum("pc,pc->p", w, w) > 0)
             r = np.where(no_flow, 3, np.where(in_volume, 1, 2))
             reason[stopped] = np.where(in_region, 4, r)

@@ -83,6 +83,26 @@ class _Volume:
         self.flow = np.ascontiguousarray(field.vectors, np.float32).reshape(-1, 3)
         self.normals = np.ascontiguousarray(grid.normals, np.float32).reshape(-1, 3)
 
+    def tip_frame(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """w and N (N, 3) float32 at points p, as both backends read them at a tip: the
+        voxel's flow (0 where the field defines none) and normal (radial from the head
+        centre where the grid has none)."""
+        zero, one = np.float32(0), np.float32(1)
+        v = self.voxel_of(p)
+        inside = v >= 0
+        vv = np.where(inside, v, 0)
+        nrm = np.where(inside[:, None], self.normals[vv], zero)
+        w = np.where((inside & ((self.state[vv] & FLOW) != 0))[:, None], self.flow[vv], zero)
+        no_normal = ~(_dot(nrm, nrm) > 0)
+        if no_normal.any():
+            d = p[no_normal] - self.center
+            l2 = _dot(d, d)
+            ok = l2 > 0
+            radial = np.zeros_like(d)
+            radial[ok] = d[ok] * (one / np.sqrt(l2[ok]))[:, None]
+            nrm[no_normal] = radial
+        return w, nrm
+
     def voxel_of(self, p: np.ndarray) -> np.ndarray:
         """Flat voxel index (N,) of float32 points (N, 3), -1 outside the grid."""
         f = p * self.inv_edge + self.c0
@@ -158,25 +178,12 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: 
     pos = roots.astype(np.float32).copy()
     phase = np.zeros(n, np.int8)
     active = np.arange(n)
-    zero, one = np.float32(0), np.float32(1)
     none = len(table)
     for _ in range(max_steps):
         if len(active) == 0:
             break
         p = pos[active]
-        v = vol.voxel_of(p)
-        inside = v >= 0
-        vv = np.where(inside, v, 0)
-        nrm = np.where(inside[:, None], vol.normals[vv], zero)
-        w = np.where((inside & ((vol.state[vv] & FLOW) != 0))[:, None], vol.flow[vv], zero)
-        no_normal = ~(_dot(nrm, nrm) > 0)
-        if no_normal.any():  # radial from the head centre
-            d = p[no_normal] - vol.center
-            l2 = _dot(d, d)
-            ok = l2 > 0
-            radial = np.zeros_like(d)
-            radial[ok] = d[ok] * (one / np.sqrt(l2[ok]))[:, None]
-            nrm[no_normal] = radial
+        w, nrm = vol.tip_frame(p)
         q = p.copy()
         moved = np.zeros(len(active), bool)
         # normal phase, eq 8: along N while inside the region (or still in the head)
