@@ -26,6 +26,7 @@ identical values are one object however they were stored.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import pathlib
@@ -60,6 +61,15 @@ try:
     _HAVE_FLOCK = sys.platform != "win32"
 except ImportError:  # Windows
     _HAVE_FLOCK = False
+
+# entries are read through a descriptor, in one read of up to _ENTRY_READ bytes, and
+# marked used through it where the platform can (POSIX); written with one encoder
+# (json.dumps with options makes a new one per call)
+_READ_FLAGS = os.O_RDONLY | getattr(os, "O_BINARY", 0)
+_ENTRY_READ = 1 << 16
+_UTIME_FD = os.utime in os.supports_fd
+_COMPACT = json.JSONEncoder(separators=(",", ":"))
+
 
 _TMP_RE = re.compile(r"^(\d+)-[0-9a-f]+")
 
@@ -129,29 +139,52 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+# temporary names: the process id, a random token drawn once per process and a counter
+# (a uuid4 per name cost a cold run of small nodes more than writing the file did)
+_temp_names: tuple[int, str, Any] = (-1, "", None)
+
+
 def temp_name() -> str:
-    """A unique temporary file name that says which process wrote it."""
-    return f"{os.getpid()}-{uuid.uuid4().hex}"
+    """A unique temporary file name that says which process wrote it (``<pid>-<hex>``)."""
+    global _temp_names
+    pid, token, counter = _temp_names
+    if pid != os.getpid():  # the first name of this process (a forked child included)
+        pid, token, counter = _temp_names = (os.getpid(), uuid.uuid4().hex[:16], itertools.count())
+    return f"{pid}-{token}{next(counter):x}"  # a fixed-length token, then the count: no two alike
+
+
+_WRITE_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_BINARY", 0)
+
+
+def _write_new(path: str, data: bytes | memoryview) -> None:
+    """Create (or truncate) ``path`` holding ``data``: a descriptor, not a buffered file
+    object (cache writes are many and mostly small)."""
+    fd = os.open(path, _WRITE_FLAGS, 0o666)
+    try:
+        view = memoryview(data)
+        if view.ndim != 1 or view.itemsize != 1:
+            view = view.cast("B")
+        while view:
+            view = view[os.write(fd, view):]
+    finally:
+        os.close(fd)
 
 
 def atomic_write(path: os.PathLike | str, data: bytes | memoryview, *, tmp_dir: os.PathLike | str | None = None) -> None:
     """Write ``data`` to ``path`` through a temporary file and :func:`os.replace`."""
     path = os.fspath(path)
-    parent = os.path.dirname(path)
-    tmp_parent = os.fspath(tmp_dir) if tmp_dir is not None else parent
+    tmp_parent = os.fspath(tmp_dir) if tmp_dir is not None else os.path.dirname(path)
     tmp = os.path.join(tmp_parent, f".tmp-{temp_name()}" if tmp_dir is None else temp_name())
     try:
         try:
-            f = open(tmp, "wb")
+            _write_new(tmp, data)
         except FileNotFoundError:
             os.makedirs(tmp_parent, exist_ok=True)
-            f = open(tmp, "wb")
-        with f:
-            f.write(data)
+            _write_new(tmp, data)
         try:
             os.replace(tmp, path)
         except FileNotFoundError:
-            os.makedirs(parent, exist_ok=True)
+            os.makedirs(os.path.dirname(path), exist_ok=True)
             os.replace(tmp, path)
     except BaseException:
         try:
@@ -287,11 +320,13 @@ class Cache:
         return f"Cache({str(self.root)!r})"
 
     # ------------------------------------------------------------------ paths
+    # paths joined by hand (names are hex digits: nothing to normalise); every cache hit
+    # and every stored output asks for some, and os.path.join costs more than the lookup
     def _object_path(self, oid: str) -> str:
-        return os.path.join(self._objects, oid[:2], oid)
+        return f"{self._objects}{os.sep}{oid[:2]}{os.sep}{oid}"
 
     def _entry_path(self, key: str) -> str:
-        return os.path.join(self._entries, key[:2], f"{key}.json")
+        return f"{self._entries}{os.sep}{key[:2]}{os.sep}{key}.json"
 
     # ------------------------------------------------------------------ objects
     def put_object(self, data: bytes | memoryview) -> str:
@@ -338,27 +373,39 @@ class Cache:
     # ------------------------------------------------------------------ entries
     def get_entry(self, key: str) -> dict[str, Any] | None:
         """The entry of a key (marking it used now), or None."""
+        # one descriptor for the read and the use mark (no second path lookup, no buffered
+        # file object): a fully cached re-run is mostly this, once per node
         path = self._entry_path(key)
         try:
-            with open(path, "rb") as f:
-                entry = json.loads(f.read())
-        except (OSError, ValueError):
-            return None
-        if not isinstance(entry, dict) or entry.get("format") != CACHE_FORMAT or entry.get("key") != key:
+            fd = os.open(path, _READ_FLAGS)
+        except OSError:
             return None
         try:
-            os.utime(path)
-        except OSError:
-            pass
-        return entry
+            data = chunk = os.read(fd, _ENTRY_READ)
+            while len(chunk) == _ENTRY_READ:  # a large entry (a short read is its end: entries are small)
+                chunk = os.read(fd, _ENTRY_READ)
+                data += chunk
+            # a partial read could only make invalid JSON (a miss), never another entry
+            entry = json.loads(data.decode())
+            if not isinstance(entry, dict) or entry.get("format") != CACHE_FORMAT or entry.get("key") != key:
+                return None
+            try:
+                os.utime(fd if _UTIME_FD else path)  # its last use (gc evicts the least recent)
+            except OSError:
+                pass
+            return entry
+        except (OSError, ValueError):  # ValueError: also bytes that are not UTF-8
+            return None
+        finally:
+            os.close(fd)
 
     def put_entry(self, key: str, entry: dict[str, Any]) -> None:
         entry = {"format": CACHE_FORMAT, "key": key, **entry}
-        atomic_write(self._entry_path(key), json.dumps(entry, separators=(",", ":")).encode(), tmp_dir=self.tmp)
+        atomic_write(self._entry_path(key), _COMPACT.encode(entry).encode(), tmp_dir=self.tmp)
 
     def lock(self, key: str) -> KeyLock:
         """The inter-process lock of a key (acquire before computing it)."""
-        return KeyLock(os.path.join(self._locks, key[:2], f"{key}.lock"))
+        return KeyLock(f"{self._locks}{os.sep}{key[:2]}{os.sep}{key}.lock")
 
     # ------------------------------------------------------------------ runs
     def record_run(self, keys: list[str], *, graph: str | None = None) -> None:

@@ -29,7 +29,7 @@ import networkx as nx
 import xxhash
 
 from ._errors import GraphError, HairgraphError, Problem
-from ._node import NodeSpec, ParamSpec, registered_nodes
+from ._node import NodeSpec, ParamSpec, node_spec, registered_nodes
 from ._porttypes import lookup_type, registered_types, type_name
 
 __all__ = ["Graph", "GraphInput", "NodeInstance", "PortRef", "load_graph", "graph_schema", "FORMAT",
@@ -327,13 +327,19 @@ class Graph:
 
     def spec(self, node_id: str) -> NodeSpec:
         """The :class:`NodeSpec` of a node of this graph (KeyError if its type is unknown)."""
-        return registered_nodes()[self.nodes[node_id].type]
+        # node_spec, not registered_nodes(): that copies the registry, and runs ask per node
+        return node_spec(self.nodes[node_id].type)
 
     def output_port(self, ref: PortRef) -> str:
         """The output port a reference names (``"node"`` alone: the node's single output)."""
         if ref.port:
             return ref.port
-        spec = registered_nodes().get(self.nodes[ref.node].type) if ref.node in self.nodes else None
+        spec = None
+        if ref.node in self.nodes:
+            try:
+                spec = node_spec(self.nodes[ref.node].type)
+            except KeyError:
+                pass
         if spec is not None and len(spec.outputs) == 1:
             return next(iter(spec.outputs))
         return ""

@@ -85,9 +85,17 @@ class Context:
     def __init__(self, node_id: str = "", *, on_progress: Callable[[str, float, float | None, str], None] | None = None,
                  cancelled: Callable[[], bool] | None = None) -> None:
         self.node_id = node_id
-        self.log = logging.getLogger(f"hairgraph.node.{node_id}" if node_id else "hairgraph.node")
+        self._log: logging.Logger | None = None
         self._on_progress = on_progress
         self._cancelled = cancelled
+
+    @property
+    def log(self) -> logging.Logger:
+        """The node's logger, ``hairgraph.node.<node id>`` (made on first use: most nodes
+        never log, and ``logging.getLogger`` takes a global lock)."""
+        if self._log is None:
+            self._log = logging.getLogger(f"hairgraph.node.{self.node_id}" if self.node_id else "hairgraph.node")
+        return self._log
 
     def progress(self, done: float, total: float | None = None, message: str = "") -> None:
         """Report progress: ``done`` of ``total`` units (``total`` None: unknown)."""

@@ -198,9 +198,21 @@ def _normalise(value: Any) -> Any:
     raise TypeError(f"not a JSON value: {type(value).__name__}")
 
 
+# one encoder for every call: json.dumps with options builds a new one each time (every
+# cache key encodes its node's parameters)
+_CANONICAL = json.JSONEncoder(sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+
+
 def canonical_json(value: Any) -> str:
     """Sorted-key, compact JSON with numbers normalised (``1.0`` and ``1`` are the same)."""
-    return json.dumps(_normalise(value), sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    value = _normalise(value)
+    # numbers directly, as the encoder writes them (normalised floats are finite): the
+    # content hash of every scalar output is this
+    if type(value) is float:
+        return float.__repr__(value)
+    if type(value) is int:
+        return int.__repr__(value)
+    return _CANONICAL.encode(value)
 
 
 # --------------------------------------------------------------------------- hashing
@@ -274,10 +286,17 @@ def content_hash(value: Any) -> str:
     >>> content_hash(np.zeros(3)) == content_hash(np.zeros(3, np.float32))
     False
     """
+    if type(value) in _SCALARS:  # the stream update_value gives, in one call (most outputs of small nodes)
+        text = canonical_json(value).encode()
+        return xxhash.xxh3_128_hexdigest(_VERSION_FRAME + b"J" + len(text).to_bytes(8, "little") + text)
     h = Hasher()
     h.update_str(b"V", str(FORMAT_VERSION))
     h.update_value(value)
     return h.hexdigest()
+
+
+_SCALARS = frozenset({float, int, str, bool, type(None)})
+_VERSION_FRAME = b"V" + len(str(FORMAT_VERSION).encode()).to_bytes(8, "little") + str(FORMAT_VERSION).encode()
 
 
 # --------------------------------------------------------------------------- serialisation

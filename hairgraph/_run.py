@@ -15,6 +15,7 @@ from __future__ import annotations
 import collections
 import concurrent.futures
 import dataclasses
+import heapq
 import logging
 import os
 import pathlib
@@ -23,6 +24,7 @@ import time
 from typing import Any, Iterable, Mapping
 
 import networkx as nx
+import xxhash
 
 from ._artefacts import Files, check_out_dir, write_files
 from ._cache import CACHE_FORMAT, Cache
@@ -33,7 +35,7 @@ from ._filehash import FileHasher
 from ._work import NOVALUE, Cancelled, InputLost, InputRef, MemoryValues, UnitEvents, UnitResult, WorkerLost, WorkUnit
 from ._graph import Graph, PortRef, _input_ref, _suggest, param_call_value, pointer, resolve_input_value
 from ._node import Context, _jsonable
-from ._porttypes import Hasher, canonical_json, content_hash, dump, load, type_name
+from ._porttypes import canonical_json, content_hash, dump, load, type_name
 from ._replay import document_hash, environment, report_value
 
 __all__ = ["execute", "RunResult", "Observer", "plan", "REPORT_FORMAT"]
@@ -129,7 +131,7 @@ def plan(graph: Graph, outputs: Iterable[str] | None = None, until: str | Iterab
     A graph without outputs runs every node.
     """
     problems = []
-    dag = graph.dag()
+    preds = _predecessors(graph)
     targets: set[str] = set()
     requested: dict[str, PortRef] = {}
     if outputs is not None:
@@ -153,13 +155,67 @@ def plan(graph: Graph, outputs: Iterable[str] | None = None, until: str | Iterab
     if outputs is None and not untils:
         requested = dict(graph.outputs)
         targets = {r.node for r in requested.values()} if requested else set(graph.nodes)  # type: ignore[misc]
-    needed = set(targets)
-    for t in targets:
-        needed |= nx.ancestors(dag, t)
+    needed = _with_ancestors(preds, targets)
     if outputs is None and untils:
         requested = {n: r for n, r in graph.outputs.items() if r.node in needed}
-    order = [n for n in nx.lexicographical_topological_sort(dag) if n in needed]
-    return order, requested
+    order = _lexicographic_order(preds)
+    if order is None:  # a cycle (validation reports it): networkx's error, as before
+        order = list(nx.lexicographical_topological_sort(graph.dag()))
+    return [n for n in order if n in needed], requested
+
+
+# plan() on plain dicts: networkx's graph building, ancestors and lexicographical sort
+# were a fifth of a fully cached re-run of 1,000 nodes
+
+
+def _predecessors(graph: Graph) -> dict[str, set[str]]:
+    """Per node, the nodes whose outputs it reads (the edges of ``graph.dag()``)."""
+    nodes = graph.nodes
+    return {nid: {ref.node for ref in inst.inputs.values() if ref.node is not None and ref.node in nodes}
+            for nid, inst in nodes.items()}
+
+
+def _with_ancestors(preds: Mapping[str, set[str]], targets: Iterable[str]) -> set[str]:
+    """``targets`` and every node they depend on, directly or not."""
+    seen = set(targets)
+    todo = list(seen)
+    while todo:
+        for p in preds[todo.pop()]:
+            if p not in seen:
+                seen.add(p)
+                todo.append(p)
+    return seen
+
+
+def _lexicographic_order(preds: Mapping[str, set[str]]) -> list[str] | None:
+    """The topological order ``nx.lexicographical_topological_sort`` gives (of the ready
+    nodes, the smallest id first); None if the graph has a cycle."""
+    succs: dict[str, list[str]] = {nid: [] for nid in preds}
+    waiting = {}
+    for nid, ps in preds.items():
+        waiting[nid] = len(ps)
+        for p in ps:
+            succs[p].append(nid)
+    ready = [nid for nid, n in waiting.items() if n == 0]
+    heapq.heapify(ready)
+    order = []
+    while ready:
+        nid = heapq.heappop(ready)
+        order.append(nid)
+        for s in succs[nid]:
+            waiting[s] -= 1
+            if waiting[s] == 0:
+                heapq.heappush(ready, s)
+    return order if len(order) == len(preds) else None
+
+
+def _frame(tag: bytes, text: str) -> bytes:
+    """``text`` as :meth:`Hasher.update_str` frames it: tag, 8-byte length, UTF-8 bytes."""
+    data = text.encode()
+    return tag + len(data).to_bytes(8, "little") + data
+
+
+_NO_PARAMS_FRAME = _frame(b"P", canonical_json({}))
 
 
 class _Run:
@@ -212,7 +268,9 @@ class _Run:
         self.shares_memory = bool(getattr(executor, "shares_memory", False))
         self.state_lock = threading.RLock()
         self.code_digests: dict[str, str] = {}
+        self.code_memo: dict[str, Any] = {}  # kernel folders and files checked this run (_code)
         self.key_prefixes: dict[str, str] = {}
+        self.key_frames: dict[str, tuple[bytes, tuple[tuple[str, bytes], ...]]] = {}
         self.attempts: collections.Counter = collections.Counter()
         self.cancel = threading.Event()
         self.failure: HairgraphError | None = None
@@ -245,12 +303,26 @@ class _Run:
                 [CACHE_FORMAT, spec.name, str(spec.version), self._code_digest(spec.module)])
         return prefix
 
+    def _key_frames(self, spec: Any) -> tuple[bytes, tuple[tuple[str, bytes], ...]]:
+        """A node type's fixed parts of its keys, once per run, framed as :class:`Hasher`
+        frames them (tag, 8-byte length, bytes): its prefix (``C``), and per input port
+        its name (``I``) followed by the tag of the input's hash (``H``, whose length and
+        bytes each node adds)."""
+        frames = self.key_frames.get(spec.name)
+        if frames is None:
+            ports = []
+            for port in spec.inputs:
+                name = port.encode()
+                ports.append((port, b"I" + len(name).to_bytes(8, "little") + name + b"H"))
+            frames = self.key_frames[spec.name] = (_frame(b"C", self._key_prefix(spec)), tuple(ports))
+        return frames
+
     def _code_digest(self, module: str) -> str:
         """The code digest of a node module (``_code``), once per run: kernel files edited
         between runs of one process are seen by the next run."""
         digest = self.code_digests.get(module)
         if digest is None:
-            digest = self.code_digests[module] = code_digest(module)
+            digest = self.code_digests[module] = code_digest(module, run_memo=self.code_memo)
         return digest
 
     def _input_hash(self, nid: str, port: str) -> str | None:
@@ -266,27 +338,36 @@ class _Run:
         return self.hashes[src]
 
     def _key(self, nid: str) -> str:
+        """The node's cache key: the xxh3-128 of the framed stream ``C`` (prefix), ``P``
+        (canonical parameters, files by content), then per input port ``I`` (its name) and
+        ``H`` (the input's content hash, ``-`` if unconnected). Built as one byte string
+        and hashed once (the stream, and so every key, is what a :class:`Hasher` fed frame
+        by frame gives: caches stay valid)."""
         spec = self.specs[nid]
-        key_params = {}
-        for name, value in self.params[nid].items():
-            kind = spec.params[name].path_kind
-            if kind is not None and isinstance(value, os.PathLike):
-                try:
-                    if kind == "file":
-                        key_params[name] = {"$file": [pathlib.Path(value).name, self.hasher.file_hash(value)]}
-                    else:
-                        key_params[name] = {"$folder": self.hasher.folder_hash(value)}
-                except HairgraphError as exc:
-                    raise NodeError(str(exc), input=name, node=nid) from None
-            else:
-                key_params[name] = _jsonable(value)
-        h = Hasher()
-        h.update_str(b"C", self._key_prefix(spec))
-        h.update_str(b"P", canonical_json(key_params))
-        for port in spec.inputs:
-            h.update_str(b"I", port)
-            h.update_str(b"H", self._input_hash(nid, port) or "-")
-        return h.hexdigest()
+        params = self.params[nid]
+        if params:
+            key_params = {}
+            for name, value in params.items():
+                kind = spec.params[name].path_kind
+                if kind is not None and isinstance(value, os.PathLike):
+                    try:
+                        if kind == "file":
+                            key_params[name] = {"$file": [pathlib.Path(value).name, self.hasher.file_hash(value)]}
+                        else:
+                            key_params[name] = {"$folder": self.hasher.folder_hash(value)}
+                    except HairgraphError as exc:
+                        raise NodeError(str(exc), input=name, node=nid) from None
+                else:
+                    key_params[name] = _jsonable(value)
+            params_frame = _frame(b"P", canonical_json(key_params))
+        else:
+            params_frame = _NO_PARAMS_FRAME
+        prefix, ports = self._key_frames(spec)
+        parts = [prefix, params_frame]
+        for port, frame in ports:
+            h = (self._input_hash(nid, port) or "-").encode()
+            parts += (frame, len(h).to_bytes(8, "little"), h)
+        return xxhash.xxh3_128_hexdigest(b"".join(parts))
 
     # ------------------------------------------------------------------ cache
     def _adopt(self, nid: str, entry: dict[str, Any]) -> bool:

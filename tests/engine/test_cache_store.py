@@ -297,3 +297,44 @@ def test_compression_can_be_turned_off_and_both_kinds_read(cache_dir, monkeypatc
     calls()
     again = execute(sparse_graph(), cache=cache_dir)  # raw objects read by a compressing cache
     assert calls() == [] and np.array_equal(again.outputs["s"], raw.outputs["s"])
+
+
+def test_the_key_recipe_is_the_hasher_stream(cache_dir):
+    """Keys are built as one byte string (the scheduler's fast path) but stay the framed
+    stream a Hasher gives: prefix, canonical parameters, each input port and hash."""
+    from hairgraph import node_spec
+    from hairgraph._cache import CACHE_FORMAT
+    from hairgraph._code import code_digest
+    from hairgraph._porttypes import Hasher, canonical_json, content_hash
+
+    g = load_graph({"format": "hairgraph/1", "nodes": {
+        "c": {"type": "test.const", "params": {"value": 3}},
+        "s": {"type": "test.scale", "inputs": {"x": "c.out"}, "params": {"factor": 1.5}},
+        "a": {"type": "test.add", "inputs": {"a": "s.out"}}}, "outputs": {"a": "a.out"}})
+    report = execute(g, cache=cache_dir).report["nodes"]
+
+    def key(node_type, params, inputs):
+        spec = node_spec(node_type)
+        h = Hasher()
+        h.update_str(b"C", "\0".join([CACHE_FORMAT, spec.name, str(spec.version), code_digest(spec.module)]))
+        h.update_str(b"P", canonical_json(params))
+        for port in spec.inputs:
+            h.update_str(b"I", port)
+            h.update_str(b"H", inputs.get(port, "-"))
+        return h.hexdigest()
+
+    defaults = {n: p.default for n, p in node_spec("test.scale").params.items()}
+    assert report["c"]["key"] == key("test.const", {"value": 3}, {})
+    assert report["s"]["key"] == key("test.scale", {**defaults, "factor": 1.5}, {"x": content_hash(3.0)})
+    assert report["a"]["key"] == key("test.add", {}, {"a": content_hash(4.5)})
+
+
+def test_temporary_names_are_unique_and_say_their_process():
+    import concurrent.futures
+
+    from hairgraph._cache import _TMP_RE, temp_name
+
+    with concurrent.futures.ThreadPoolExecutor(4) as pool:
+        names = list(pool.map(lambda _: temp_name(), range(2000)))
+    assert len(set(names)) == len(names)
+    assert all(int(_TMP_RE.match(n).group(1)) == os.getpid() for n in names)
