@@ -16,11 +16,13 @@ Modules outside it (NumPy, the engine) are not followed: their versions are in t
 report. The digest is conservative: editing any module a node imports, even a part it
 does not call, re-runs it; editing a module it does not import never does.
 
-Python sources are read once per process (the process runs the code it imported, so the
-source digested is the one loaded; a module re-imported with :func:`importlib.reload`
-re-registers its nodes and is read again). Kernel files are read at run time, so their
-digest follows the files: each run re-checks their size and modification time (a memo
-keyed by ``stat`` avoids re-reading unchanged files).
+Finding a module's file imports nothing (``_find_spec``): a digest never runs a module
+that its node imports only when called. Python sources are read once per process (the
+process runs the code it imported, so the source digested is the one loaded; a module
+re-imported with :func:`importlib.reload` re-registers its nodes and is read again).
+Kernel files are read at run time, so their digest follows the files: each run
+re-checks their size and modification time, once per folder and file in a run
+(``run_memo``; a memo keyed by ``stat`` avoids re-reading unchanged files).
 """
 
 from __future__ import annotations
@@ -57,13 +59,41 @@ def _in_library(name: str, root: str) -> bool:
     return name == root or name.startswith(root + ".")
 
 
+def _find_spec(name: str) -> Any:
+    """The spec the import system would find for ``name``, without importing anything.
+
+    ``importlib.util.find_spec("a.b.c")`` imports ``a.b`` first: a digest would run every
+    module a node imports only inside a function (and the heavy dependencies those import)
+    at its first run in a process. This asks the same finders (``sys.meta_path``) with the
+    parent's ``__path__``, or, for a parent not imported yet, its spec's search locations.
+    """
+    parent, _, _ = name.rpartition(".")
+    if not parent:
+        return importlib.util.find_spec(name)  # a top-level name imports nothing
+    mod = sys.modules.get(parent)
+    if mod is not None:
+        path = getattr(mod, "__path__", None)
+    else:
+        pspec = _find_spec(parent)
+        path = pspec.submodule_search_locations if pspec is not None else None
+    if path is None:  # the parent is a module, not a package: `name` is one of its attributes
+        return None
+    for finder in sys.meta_path:
+        find = getattr(finder, "find_spec", None)
+        if find is not None:
+            spec = find(name, path)
+            if spec is not None:
+                return spec
+    return None
+
+
 def _module_file(name: str) -> str | None:
     mod = sys.modules.get(name)
     path = getattr(mod, "__file__", None) if mod is not None else None
     if path is None:
         try:
-            spec = importlib.util.find_spec(name)
-        except (ImportError, ValueError, AttributeError):
+            spec = _find_spec(name)
+        except (ImportError, ValueError, AttributeError, TypeError):
             return None
         path = spec.origin if spec is not None and spec.has_location else None
     if path is None or not path.endswith(".py"):
@@ -192,18 +222,23 @@ def _kernel_digest(path: str) -> str | None:
     return digest
 
 
-def _kernel_files(folders: set[str]) -> list[str]:
+def _kernel_files(folders: set[str], memo: dict[str, Any] | None = None) -> list[str]:
     files = []
     for folder in sorted(folders):
-        try:
-            names = os.listdir(folder)
-        except OSError:
-            continue
-        files += [os.path.join(folder, n) for n in sorted(names) if n.endswith(KERNEL_SUFFIXES)]
+        listed = memo.get(folder) if memo is not None else None
+        if listed is None:
+            try:
+                names = os.listdir(folder)
+            except OSError:
+                names = []
+            listed = [os.path.join(folder, n) for n in sorted(names) if n.endswith(KERNEL_SUFFIXES)]
+            if memo is not None:
+                memo[folder] = listed
+        files += listed
     return files
 
 
-def code_digest(module: str, *, details: bool = False) -> Any:
+def code_digest(module: str, *, details: bool = False, run_memo: dict[str, Any] | None = None) -> Any:
     """The code digest of the nodes defined in ``module`` (32 hex digits).
 
     Parameters
@@ -214,6 +249,11 @@ def code_digest(module: str, *, details: bool = False) -> Any:
         Return ``(digest, {name: digest})`` instead: what went into it, by module name
         and by kernel file (``package/file.cl``: the same on every machine, whatever the
         install path).
+    run_memo : dict, optional
+        Shared by the digests of one run (an empty dict at its start): each folder is
+        listed and each kernel file checked once per run, not once per node module (the
+        modules of one library share most of their folders). The next run, with a new
+        memo, sees files edited meanwhile.
 
     Returns
     -------
@@ -229,9 +269,16 @@ def code_digest(module: str, *, details: bool = False) -> Any:
         parts[m] = digest
         if path is not None:
             folders.setdefault(os.path.dirname(path), m if _is_package(m, path) else m.rpartition(".")[0] or m)
+    listings = run_memo.setdefault("folders", {}) if run_memo is not None else None
+    kernels = run_memo.setdefault("kernels", {}) if run_memo is not None else None
     with _lock:
-        for path in _kernel_files(set(folders)):
-            digest = _kernel_digest(path)
+        for path in _kernel_files(set(folders), listings):
+            if kernels is None:
+                digest = _kernel_digest(path)
+            elif path in kernels:
+                digest = kernels[path]
+            else:
+                digest = kernels[path] = _kernel_digest(path)
             if digest is not None:
                 parts[f"{folders[os.path.dirname(path)]}/{os.path.basename(path)}"] = digest
     for name in sorted(parts):

@@ -104,6 +104,41 @@ def test_the_digest_follows_imports_inside_functions_and_kernels(tmp_path, monke
     assert code_digest("stale_closure._nodes") != digest  # kernel files are re-read when they change
 
 
+def test_a_digest_imports_nothing(tmp_path, monkeypatch):
+    """A module the node imports only when called (and a subpackage not imported yet) is
+    in the digest, read from disk, but not imported by it."""
+    lib = tmp_path / "lib"
+    make_plugin(lib, "stale_lazy")
+    pkg = lib / "stale_lazy"
+    source = (pkg / "_nodes.py").read_text().replace("stale.value", "stale.lazy")  # a type of its own
+    (pkg / "_nodes.py").write_text(source + textwrap.dedent('''
+        def later():
+            from . import _lazy
+            from .sub._deep import Y
+            return _lazy.X + Y
+        '''))
+    (pkg / "_lazy.py").write_text("raise RuntimeError('imported by the digest')\n")
+    (pkg / "sub").mkdir()
+    (pkg / "sub" / "__init__.py").write_text("raise RuntimeError('imported by the digest')\n")
+    (pkg / "sub" / "_deep.py").write_text("Y = 1\n")
+    monkeypatch.syspath_prepend(str(lib))
+    import importlib
+    import sys
+
+    importlib.import_module("stale_lazy")
+    closure = module_closure("stale_lazy._nodes")
+    assert {"stale_lazy._lazy", "stale_lazy.sub", "stale_lazy.sub._deep"} <= set(closure)
+    assert not {"stale_lazy._lazy", "stale_lazy.sub", "stale_lazy.sub._deep"} & set(sys.modules)
+    digest = code_digest("stale_lazy._nodes")
+    (pkg / "sub" / "_deep.py").write_text("Y = 2\n")
+    # sources are read once per process: a fresh process sees the edit
+    from hairgraph._code import forget_module
+
+    for m in closure:
+        forget_module(m)
+    assert code_digest("stale_lazy._nodes") != digest
+
+
 # --------------------------------------------------------------------------- port type schemas
 
 TYPES_V1 = '''
