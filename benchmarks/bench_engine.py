@@ -7,7 +7,9 @@ a fully cached re-run < 0.5 s, content hashing >= 1 GB/s.
 
 ``--baseline REV`` also runs the scheduler benchmark on the engine of git revision REV
 (checked out into a temporary worktree, with REV's node library), alternating the two
-engines ``--repeat`` times, and prints both medians and their ratio.
+engines ``--repeat`` times, and prints both medians and their ratio. ``--also REV2``
+(repeatable) adds more revisions to that alternation (say, the commit before a change
+beside the one a target is set against).
 
 ``--codecs`` compresses a mostly empty flow field (5 % of its voxels set, like a hair
 region's) with the candidate cache codecs and prints sizes and speeds.
@@ -131,21 +133,28 @@ def scheduler_child(engine: pathlib.Path | None, n: int, jobs: int | None) -> di
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def bench_scheduler_against(baseline: pathlib.Path, rev: str, n: int, repeat: int, jobs: int | None) -> None:
-    runs: dict[str, list[dict[str, float]]] = {"baseline": [], "current": []}
-    for _ in range(repeat):  # alternated, so that load from other work hits both alike
-        runs["baseline"].append(scheduler_child(baseline, n, jobs))
+def bench_scheduler_against(engines: dict[str, pathlib.Path], n: int, repeat: int, jobs: int | None) -> None:
+    """The scheduler benchmark in child processes, alternating this engine with each of
+    ``engines`` (label -> worktree; the first is the baseline); medians and the ratios of
+    this engine to each."""
+    runs: dict[str, list[dict[str, float]]] = {label: [] for label in [*engines, "current"]}
+    for _ in range(repeat):  # alternated, so that load from other work hits all alike
+        for label, path in engines.items():
+            runs[label].append(scheduler_child(path, n, jobs))
         runs["current"].append(scheduler_child(None, n, jobs))
-    print(f"scheduler, {n} trivial nodes, this engine against {rev} (median of {repeat} alternated child runs):")
-    print(f"  {'':22}{'baseline':>10}{'current':>10}{'ratio':>8}")
-    for what, label in (("cold", "cold, with cache"), ("nocache", "cold, no cache"), ("cached", "fully cached re-run")):
-        b = statistics.median(r[what] for r in runs["baseline"])
-        c = statistics.median(r[what] for r in runs["current"])
-        print(f"  {label:<22}{b:9.3f}s{c:9.3f}s{c / b:8.2f}")
-    for what in ("cold", "nocache"):
-        b = statistics.median(r[what] for r in runs["baseline"]) / n * 1000
-        c = statistics.median(r[what] for r in runs["current"]) / n * 1000
-        print(f"  {what + ' ms/node':<22}{b:9.3f} {c:9.3f} {c / b:8.2f}")
+    labels = list(runs)
+    others = labels[:-1]
+    print(f"scheduler, {n} trivial nodes, this engine against {', '.join(others)} "
+          f"(median of {repeat} alternated child runs):")
+    print(f"  {'':22}" + "".join(f"{label[:10]:>11}" for label in labels)
+          + "".join(f"{'/' + label[:9]:>11}" for label in others))
+    for what, label, scale, unit in (("cold", "cold, with cache", 1, "s"), ("nocache", "cold, no cache", 1, "s"),
+                                     ("cached", "fully cached re-run", 1, "s"),
+                                     ("cold", "cold ms/node", 1000 / n, " "),
+                                     ("nocache", "nocache ms/node", 1000 / n, " ")):
+        med = {lab: statistics.median(r[what] for r in runs[lab]) * scale for lab in labels}
+        print(f"  {label:<22}" + "".join(f"{med[lab]:10.3f}{unit}" for lab in labels)
+              + "".join(f"{med['current'] / med[lab]:11.3f}" for lab in others))
 
 
 def bench_scheduler(n: int, repeat: int, jobs: int | None) -> None:
@@ -319,6 +328,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--gib", type=float, default=1.0)
     p.add_argument("--jobs", type=int, default=None)
     p.add_argument("--baseline", metavar="REV", default=None, help="compare with the engine of this git revision")
+    p.add_argument("--also", metavar="REV", action="append", default=[],
+                   help="with --baseline: the scheduler benchmark also alternates the engine of this revision")
     p.add_argument("--codecs", action="store_true", help="measure the cache codecs")
     p.add_argument("--demo", action="store_true", help="the reduced demo's cache size and warm runs")
     p.add_argument("--demo-input", action="append", default=[], metavar="NAME=VALUE")
@@ -334,10 +345,13 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(scheduler_times(args.nodes, args.repeat, args.jobs)))
         return 0
     print(f"hairgraph {hairgraph.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} CPUs")
-    with baseline_engine(args.baseline) as baseline:
+    with contextlib.ExitStack() as stack:
+        baseline = stack.enter_context(baseline_engine(args.baseline))
         if not args.only:
             if baseline is not None:
-                bench_scheduler_against(baseline, args.baseline, args.nodes, args.repeat, args.jobs)
+                engines = {args.baseline: baseline}
+                engines.update({rev: stack.enter_context(baseline_engine(rev)) for rev in args.also})
+                bench_scheduler_against(engines, args.nodes, args.repeat, args.jobs)
             else:
                 bench_scheduler(args.nodes, args.repeat, args.jobs)
             bench_hashing(args.gib, args.repeat)
