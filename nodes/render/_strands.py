@@ -86,6 +86,7 @@ class _Scene:
     width: int
     height: int
     opacity: float
+    visit: np.ndarray | None = None  # (V,) int32: the order the vertex kernels visit vertices in
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -123,6 +124,62 @@ class _Groom(NamedTuple):
     widths: np.ndarray | None
     lo: np.ndarray
     hi: np.ndarray
+    visit: np.ndarray
+
+
+def _spread_bits(v: np.ndarray) -> np.ndarray:
+    """The low 21 bits of each value spread to every third bit (for a 3D Morton code)."""
+    x = v.astype(np.uint64) & np.uint64(0x1FFFFF)
+    for shift, m in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F),
+                     (4, 0x10C30C30C30C30C3), (2, 0x1249249249249249)):
+        x = (x | (x << np.uint64(shift))) & np.uint64(m)
+    return x
+
+
+def visit_order(P: np.ndarray, offsets: np.ndarray, cell: float = 2.0) -> np.ndarray:
+    """The order in which the vertex kernels visit the vertices: whole strands, root first,
+    the strands sorted by the 3D Morton code of their roots on a grid of ``cell`` mm.
+
+    Neighbouring roots grow neighbouring strands, so consecutive strands then read and
+    write the same light-map cells while they are in the cache (grooms list their strands
+    in follicle order, which is random over the scalp: a cache miss per vertex and light).
+    What the kernels compute does not depend on the order (integer and minimum atomics, one
+    output per vertex), so the images are the same in any order.
+
+    Parameters
+    ----------
+    P : numpy.ndarray
+        (V, 3) vertices, strand after strand.
+    offsets : numpy.ndarray
+        (S + 1,) start of each strand in ``P``.
+    cell : float
+        Grid step (mm) of the Morton code.
+
+    Returns
+    -------
+    numpy.ndarray
+        (V,) int32, a permutation of ``arange(V)``.
+
+    Examples
+    --------
+    >>> P = np.array([[9, 0, 0], [9, 1, 0], [0, 0, 0], [0, 1, 0], [9, 0, 0.5]], np.float32)
+    >>> visit_order(P, np.array([0, 2, 4, 5])).tolist()  # the strand rooted at x = 0 first
+    [2, 3, 0, 1, 4]
+    """
+    offsets = np.asarray(offsets, np.int64)
+    counts = np.diff(offsets)
+    V = int(offsets[-1])
+    if V == 0:
+        return np.zeros(0, np.int32)
+    nonempty = counts > 0
+    roots = np.zeros((len(counts), 3), np.float64)
+    roots[nonempty] = P[offsets[:-1][nonempty]]
+    q = np.floor((roots - roots[nonempty].min(axis=0)) / float(cell)).clip(0, 0x1FFFFF).astype(np.int64)
+    code = _spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << np.uint64(1)) | (_spread_bits(q[:, 2]) << np.uint64(2))
+    order = np.argsort(code, kind="stable")
+    n = counts[order]
+    start = np.cumsum(n) - n  # where each strand begins in the visiting order
+    return (np.repeat(offsets[:-1][order] - start, n) + np.arange(V)).astype(np.int32)
 
 
 _groom_lock = threading.Lock()
@@ -177,7 +234,7 @@ def _prepare_groom(strands: Strands, p: dict) -> _Groom:
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     widths = None if strands.widths is None else np.ascontiguousarray(np.asarray(strands.widths, f32))
     # (shared by every scene made from it: nothing writes into a scene's arrays)
-    return _Groom(P, strand_of, offsets.astype(np.int32), info, phase, widths, lo, hi)
+    return _Groom(P, strand_of, offsets.astype(np.int32), info, phase, widths, lo, hi, visit_order(P, offsets))
 
 
 def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Scene:
@@ -216,7 +273,7 @@ def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Sce
                  root_width=p["width_mm"], tip_width=p["tip_width"], f_mean=0.5 * (K[0, 0] + K[1, 1]),
                  head_bias=HEAD_BIAS)
     return _Scene(P, strand_of, g.offsets, info, phase, g.widths, shade, cams, cell, head_maps,
-                  map_offsets, centre, int(camera.width), int(camera.height), float(p["opacity"]))
+                  map_offsets, centre, int(camera.width), int(camera.height), float(p["opacity"]), g.visit)
 
 
 # --------------------------------------------------------------------------- NumPy twins

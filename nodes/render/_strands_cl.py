@@ -63,6 +63,13 @@ def _shade_params(sc: S._Scene) -> np.ndarray:
     return rec
 
 
+def _visits(sc: S._Scene) -> tuple[np.ndarray, np.ndarray]:
+    """The visiting order of the vertices (``_strands.visit_order``) and its even vertices
+    (the ones the light-map splats use)."""
+    visit = sc.visit if sc.visit is not None else np.arange(len(sc.P), dtype=np.int32)
+    return visit, np.ascontiguousarray(visit[visit % 2 == 0])
+
+
 def _input_buffer(queue, array):
     """A read-only device buffer of ``array``: on a CPU device (PoCL) over the array's own
     memory (no copy: the groom's points and the light maps are tens of MB a view), else a
@@ -116,20 +123,23 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     n_lights = np.int32(len(sc.light_cams))
 
     # 1. deep opacity maps
+    visit, visit_even = _visits(sc)
+    visit_buf, even_buf = ro(visit), ro(visit_even)
+    n_even = np.int32(len(visit_even))
+    half = (len(visit_even),)
     strand_of, offsets_buf = ro(sc.strand_of), ro(sc.offsets)
     has_widths = sc.widths is not None
     widths_buf = ro(sc.widths if has_widths else np.zeros(1, np.float32))
     params_buf = ro(_shade_params(sc))
-    half = ((V + 1) // 2,)
     first = np.full(sc.map_offsets[-1], np.inf, np.float32)
     first_buf = rw(first.view(np.int32))
-    cl.Kernel(prog, "splat_first")(queue, half, None, P, n_v, lights, n_lights, first_buf)
+    cl.Kernel(prog, "splat_first")(queue, half, None, P, even_buf, n_even, lights, n_lights, first_buf)
     cl.enqueue_copy(queue, first.view(np.int32), first_buf)
     first = S._dilate_first(sc, first)
     first_buf = ro(first)
     layers = np.zeros(sc.map_offsets[-1] * S.DEEP_LAYERS, np.int32)
     layers_buf = rw(layers)
-    cl.Kernel(prog, "splat_opacity")(queue, half, None, P, n_v, strand_of, offsets_buf, widths_buf,
+    cl.Kernel(prog, "splat_opacity")(queue, half, None, P, even_buf, n_even, strand_of, offsets_buf, widths_buf,
                                      np.int32(has_widths), params_buf, lights, n_lights, first_buf, layers_buf)
     cl.enqueue_copy(queue, layers, layers_buf)
     cum = S._deep_cumulative(layers)
@@ -142,7 +152,7 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     cl.enqueue_fill_buffer(queue, color_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
     lanes = ((V + _LANES - 1) // _LANES,)
     cl.Kernel(prog, "shade_vertices")(
-        queue, lanes, None, P, n_v, strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase),
+        queue, lanes, None, P, n_v, visit_buf, strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase),
         widths_buf, np.int32(has_widths), params_buf, lights, first_buf, ro(cum), ro(sc.head_maps),
         geo_buf, color_buf)
     stage("vertices")
@@ -212,8 +222,10 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
     geo_buf = rw(geo)
     color_buf = rw(color)
     has_widths = sc.widths is not None
+    visit, visit_even = _visits(sc)
     cl.Kernel(prog, "shade_vertices")(
-        queue, ((V + _LANES - 1) // _LANES,), None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of), ro(sc.offsets),
+        queue, ((V + _LANES - 1) // _LANES,), None, ro(sc.P.ravel()), np.int32(V), ro(visit), ro(sc.strand_of),
+        ro(sc.offsets),
         ro(sc.strand_info), ro(sc.strand_phase), ro(sc.widths if has_widths else np.zeros(1, np.float32)),
         np.int32(has_widths), ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(cum), ro(sc.head_maps),
         geo_buf, color_buf)
@@ -223,13 +235,14 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
     raw_buf = rw(raw.view(np.int32))
     lights = ro(_light_cams(sc))
     n_l = np.int32(len(sc.light_cams))
-    half = ((V + 1) // 2,)
-    cl.Kernel(prog, "splat_first")(queue, half, None, ro(sc.P.ravel()), np.int32(V), lights, n_l, raw_buf)
+    half = (len(visit_even),)
+    even, n_even = ro(visit_even), np.int32(len(visit_even))
+    cl.Kernel(prog, "splat_first")(queue, half, None, ro(sc.P.ravel()), even, n_even, lights, n_l, raw_buf)
     cl.enqueue_copy(queue, raw.view(np.int32), raw_buf)
     layers = np.zeros(sc.map_offsets[-1] * S.DEEP_LAYERS, np.int32)
     layers_buf = rw(layers)
     has = sc.widths is not None
-    cl.Kernel(prog, "splat_opacity")(queue, half, None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of),
+    cl.Kernel(prog, "splat_opacity")(queue, half, None, ro(sc.P.ravel()), even, n_even, ro(sc.strand_of),
                                      ro(sc.offsets), ro(sc.widths if has else np.zeros(1, np.float32)),
                                      np.int32(has), ro(_shade_params(sc)), lights, n_l, ro(first), layers_buf)
     cl.enqueue_copy(queue, layers, layers_buf)

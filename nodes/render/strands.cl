@@ -129,12 +129,16 @@ static inline float vertex_width(__constant const shade_params_t *sp, __global c
 
 // Splats use every second vertex (the first-hit maps are dilated by one cell afterwards,
 // and each splatted vertex stands for two in the opacity maps).
-__kernel void splat_first(__global const float *P, const int n_vertices,
+// They visit the vertices in the order ``visit`` lists them (the even vertices, strands
+// grouped by where they grow: _strands.visit_order), so that consecutive work-items touch
+// the same map cells; the atomics make the maps independent of that order.
+__kernel void splat_first(__global const float *P, __global const int *visit, const int n_visit,
                           __constant const light_cam_t *lights, const int n_lights,
                           __global int *first)            // float bits, init +inf
 {
-    const int i = 2 * get_global_id(0);
-    if (i >= n_vertices) return;
+    const int g = get_global_id(0);
+    if (g >= n_visit) return;
+    const int i = visit[g];
     const float3 p = vload3(i, P);
     for (int l = 0; l < n_lights; ++l) {
         const float3 q = xform(lights[l].R, lights[l].t, p);
@@ -142,7 +146,7 @@ __kernel void splat_first(__global const float *P, const int n_vertices,
     }
 }
 
-__kernel void splat_opacity(__global const float *P, const int n_vertices,
+__kernel void splat_opacity(__global const float *P, __global const int *visit, const int n_visit,
                             __global const int *strand_of, __global const int *offsets,
                             __global const float *widths, const int has_widths,
                             __constant const shade_params_t *sp,
@@ -150,8 +154,9 @@ __kernel void splat_opacity(__global const float *P, const int n_vertices,
                             __global const float *first,    // filtered first-hit maps
                             __global int *layers)           // cells x DEEP_LAYERS, fixed point
 {
-    const int i = 2 * get_global_id(0);
-    if (i >= n_vertices) return;
+    const int g = get_global_id(0);
+    if (g >= n_visit) return;
+    const int i = visit[g];
     const int s = strand_of[i];
     const int o0 = offsets[s], o1 = offsets[s + 1];
     const float3 p = vload3(i, P);
@@ -222,6 +227,7 @@ static inline float hair_optical(__global const float *first, __global const flo
 }
 
 __kernel void shade_vertices(__global const float *restrict P, const int n_vertices,
+                             __global const int *restrict visit,            // the vertices in visiting order
                              __global const int *restrict strand_of, __global const int *restrict offsets,
                              __global const float4 *restrict strand_info,   // albedo rgb, shift jitter
                              __global const float *restrict strand_phase,
@@ -234,14 +240,18 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
                              __global const float *restrict head_maps,      // head depth maps, inf = none
                              __global float4 *restrict geo, __global float4 *restrict color)
 {
-    // LANES consecutive vertices per work-item: the per-vertex part is scalar, the light
-    // loop (most of the work) runs on all lanes at once
+    // LANES consecutive vertices of the visiting order per work-item (strands grouped by
+    // where they grow, so that the light-map lookups of neighbouring work-items hit the
+    // cache; each vertex's results are its own, in any order): the per-vertex part is
+    // scalar, the light loop (most of the work) runs on all lanes at once
     const int i0 = get_global_id(0) * LANES;
+    int I[LANES];
     float Px[LANES], Py[LANES], Pz[LANES], Tx[LANES], Ty[LANES], Tz[LANES], Vx[LANES], Vy[LANES], Vz[LANES];
     float Nx[LANES], Ny[LANES], Nz[LANES], T1x[LANES], T1y[LANES], T1z[LANES], T2x[LANES], T2y[LANES], T2z[LANES];
     float Ar[LANES], Ag[LANES], Ab[LANES];
     for (int k = 0; k < LANES; ++k) {
-        const int i = min(i0 + k, n_vertices - 1);   // tail lanes repeat the last vertex, unstored
+        const int i = visit[min(i0 + k, n_vertices - 1)];   // tail lanes repeat the last vertex, unstored
+        I[k] = i;
         const int s = strand_of[i];
         const int o0 = offsets[s], o1 = offsets[s + 1];
         const float3 p = vload3(i, P);
@@ -363,7 +373,7 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
     vstore8(g, 0, G_);
     vstore8(bl, 0, B_);
     for (int k = 0; k < LANES && i0 + k < n_vertices; ++k)
-        color[i0 + k] = (float4)(R_[k], G_[k], B_[k], 0.0f);
+        color[I[k]] = (float4)(R_[k], G_[k], B_[k], 0.0f);
 }
 
 // The integral of the unit tent filter max(0, 1 - |x|) up to x: the coverage of a pixel at

@@ -224,3 +224,40 @@ def test_empty_groom_shows_head_and_background():
     if _opencl.available():
         np.testing.assert_allclose(render_strands(empty, cam, head=head, backend="opencl",
                                                   background=(0.0, 0.0, 1.0)), img, atol=1e-6)
+
+
+# --------------------------------------------------------------------------- visiting order
+
+
+def test_visit_order_is_whole_strands_grouped_by_root():
+    groom = falling_groom(300, 12)
+    offsets = np.concatenate([[0], np.cumsum(groom.counts)])
+    visit = S.visit_order(groom.points, offsets)
+    assert sorted(visit.tolist()) == list(range(len(groom.points)))  # a permutation
+    # whole strands, root first, each in its own order
+    starts = np.flatnonzero(np.isin(visit, offsets[:-1]))
+    for a, b in zip(starts, np.r_[starts[1:], len(visit)]):
+        run = visit[a:b]
+        assert np.array_equal(run, np.arange(run[0], run[0] + len(run)))
+    # consecutive strands grow close together (the groom lists them in random order)
+    roots = groom.points[visit[starts]]
+    listed = groom.points[offsets[:-1]]
+    step = np.linalg.norm(np.diff(roots, axis=0), axis=1).mean()
+    assert step < 0.5 * np.linalg.norm(np.diff(listed, axis=0), axis=1).mean()
+
+
+@needs_opencl
+def test_visiting_order_does_not_change_the_image():
+    from hairgraph.nodes.render import _strands_cl as C
+
+    groom, head = falling_groom(), sphere()
+    cam = camera()
+    sc = S._scene(groom, cam, head, dict(S_DEFAULTS))
+    depth = np.full((cam.height, cam.width), np.inf, np.float32)
+    assert sc.visit is not None and not np.array_equal(sc.visit, np.arange(len(sc.P)))
+    grouped = C.render_opencl(sc, depth, direction=True)
+    sc.visit = None  # the vertices in their stored order
+    stored = C.render_opencl(sc, depth, direction=True)
+    for a, b in zip(grouped, stored):
+        np.testing.assert_array_equal(a, b)
+    assert (grouped[0][:, 3] < 0.9).sum() > 1000  # the hair covers a good part of the image
