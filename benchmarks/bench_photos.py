@@ -10,12 +10,22 @@ the default working size, pictures included), ``--repeat`` times. The groom is t
 reconstruction of it (1 mm segments, as the graph exports). Prints each run's wall time, the
 median per case and the median over all runs (the issue's acceptance: < 20 s per capture),
 and the process's CPU time (all threads: on a machine shared with other jobs the wall time
-grows, the CPU time much less).
+grows, the CPU time much less) and the load average beside each case.
+
+``eval.photos`` remembers the photographs' side of each view (working-size pixels, mask,
+Gabor orientation) for the last capture it scored, so the second and later runs on a capture
+only render and filter the groom; ``--cold`` clears that memo before every run (each run as
+the first on its capture), and the first run of each case is printed on its own either way.
+``--from-disk`` takes a case's capture and true groom from ``--out`` where an earlier run
+left them (``<case>/capture``, its ``truth/groom.usda``) instead of from the engine, whose
+cache misses whenever the groom's nodes change (a few minutes per case): for comparing two
+checkouts of the render and eval nodes on the same captures.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import statistics
 import sys
@@ -41,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--groom", choices=("truth", "reconstruct"), default="truth")
     ap.add_argument("--out", default="out/bench_photos")
+    ap.add_argument("--cold", action="store_true", help="forget the photographs between runs")
+    ap.add_argument("--from-disk", action="store_true", help="captures and true grooms from --out where present")
     args = ap.parse_args(argv)
     width, height = (int(x) for x in args.size.lower().split("x"))
     hairgraph.load_plugins()
@@ -49,9 +61,15 @@ def main(argv: list[str] | None = None) -> int:
     for case in [c.strip() for c in args.cases.split(",") if c.strip()]:
         head_params, groom_params = accuracy.CASES[case]
         case_dir = pathlib.Path(args.out) / case
-        synth = hairgraph.execute(accuracy.synthetic_graph(head_params, groom_params, strands=args.strands,
-                                                           width=width, height=height, seed=0), out_dir=case_dir)
-        groom = synth.outputs["truth"]
+        on_disk = case_dir / "capture" / "truth" / "groom.usda"
+        if args.from_disk and on_disk.exists() and args.groom == "truth":
+            from hairgraph.nodes.usd import read_strands
+
+            groom = read_strands(on_disk)
+        else:
+            synth = hairgraph.execute(accuracy.synthetic_graph(head_params, groom_params, strands=args.strands,
+                                                               width=width, height=height, seed=0), out_dir=case_dir)
+            groom = synth.outputs["truth"]
         if args.groom == "reconstruct":
             groom = hairgraph.execute(ROOT / "graphs" / "reconstruct.json",
                                       inputs={"capture": str(case_dir / "capture"), "strands": args.strands},
@@ -59,7 +77,12 @@ def main(argv: list[str] | None = None) -> int:
                                       inputs_from_text=True).outputs["strands"]
         capture = load_capture(case_dir / "capture")
         runs, cpus = [], []
+        load0 = os.getloadavg()[0]
         for _ in range(args.repeat):
+            if args.cold:
+                from hairgraph.nodes.eval import _photos
+
+                getattr(_photos, "_photo_memo", {}).clear()
             t0, c0 = time.perf_counter(), time.process_time()
             out = photos(capture, groom)
             runs.append(time.perf_counter() - t0)
@@ -71,8 +94,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{case:16s} {len(groom)} strands, {len(groom.points)} points: "
               + ", ".join(f"{r:.1f}" for r in runs) + f" s; median {medians[case]:.1f} s, CPU "
               f"{statistics.median(cpus):.1f} s "
-              f"(IoU {o['silhouette']['iou']:.3f}, orientation median {o['orientation']['median_deg']:.1f} deg)",
-              flush=True)
+              f"(IoU {o['silhouette']['iou']:.3f}, orientation median {o['orientation']['median_deg']:.1f} deg); "
+              f"first run {runs[0]:.1f} s, CPU {cpus[0]:.1f} s; CPU per run "
+              + ", ".join(f"{c:.1f}" for c in cpus)
+              + f" s; load {load0:.2f} -> {os.getloadavg()[0]:.2f}", flush=True)
     print(f"median over {len(all_runs)} runs: {statistics.median(all_runs):.1f} s per capture, CPU time "
           f"{statistics.median(all_cpu):.1f} s (all threads of the process, OpenCL's included) "
           f"(cases: {', '.join(f'{k} {v:.1f} s' for k, v in medians.items())})")

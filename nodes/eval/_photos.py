@@ -33,6 +33,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
+import weakref
+
 import numpy as np
 
 from hairgraph import NodeError
@@ -225,6 +228,90 @@ def _colour_stats(lab_photo: np.ndarray, lab_render: np.ndarray) -> dict | None:
             "delta_e_of_means": float(means)}
 
 
+# --------------------------------------------------------------------------- the photograph side
+
+
+@dataclasses.dataclass
+class _PhotoSide:
+    """A view's photograph at the working size: sRGB pixels, the closed hair mask and (made
+    on first use) the Gabor bank's orientation and relative confidence inside the mask."""
+
+    photo: np.ndarray
+    mask: np.ndarray
+    orientation: tuple | None = None  # (angle, relative confidence)
+
+
+_photo_lock = threading.Lock()
+_photo_memo: dict = {}  # key -> (weak references to the arrays the key names, _PhotoSide)
+_PHOTO_MEMO_VIEWS = 6  # about a capture's views (some 25 MB each at the default working size)
+
+
+def _photo_key(view, shell, size, s: "PhotoSettings"):
+    """What a view's photograph side depends on: its pixels, mask (or the shell and camera
+    it is projected with, where it has none), the working size and the closing and Gabor
+    settings. Arrays by identity, held by weak references (an identity is the array's while
+    it lives; a capture let go is not kept alive by the memo)."""
+    cam = view.camera
+    held = (view.image.pixels, view.mask) if view.mask is not None else \
+        (view.image.pixels, shell.vertices if shell is not None else None, shell.faces if shell is not None else None)
+    key = (view.name, view.image.colorspace, tuple(size), tuple(map(id, held)),
+           np.asarray(cam.K, np.float64).tobytes(), np.asarray(cam.R, np.float64).tobytes(),
+           np.asarray(cam.t, np.float64).tobytes(), np.asarray(cam.dist, np.float64).tobytes(),
+           s.mask_close, s.orientations, s.sigma, s.wavelength, s.gamma)
+    return key, held
+
+
+def _photo_side(capture: Capture, view, size, s: "PhotoSettings") -> _PhotoSide:
+    """The view's :class:`_PhotoSide`, remembered for the views of the last capture scored in
+    this process: the photographs are the same for every groom compared with a capture, so
+    scoring several grooms (or the same one again) resizes, masks and filters each
+    photograph once. Its arrays are read-only."""
+    from .._imageio import linear_to_srgb
+    from ..image import view_hair_mask
+
+    key, held = _photo_key(view, capture.shell, size, s)
+    with _photo_lock:
+        hit = _photo_memo.get(key)
+        if hit is not None and all((r is None and a is None) or (r is not None and r() is a)
+                                   for r, a in zip(hit[0], held)):
+            return hit[1]
+    pixels = view.image.pixels
+    rgb = np.repeat(pixels, 3, axis=2) if pixels.shape[2] == 1 else pixels[..., :3]
+    if view.image.colorspace == "linear":
+        rgb = linear_to_srgb(rgb)
+    photo = np.clip(_resize(rgb, size), 0, 1)
+    mask_full = view_hair_mask(view, capture.shell, input_name="capture")
+    mask = _close(_resize(mask_full.astype(np.float32), size) > 0.5, s.mask_close)
+    photo.setflags(write=False)
+    mask.setflags(write=False)
+    side = _PhotoSide(photo, mask)
+    with _photo_lock:
+        if len(_photo_memo) >= _PHOTO_MEMO_VIEWS:
+            _photo_memo.pop(next(iter(_photo_memo)))  # the oldest
+        _photo_memo[key] = (tuple(None if a is None else weakref.ref(a) for a in held), side)
+    return side
+
+
+def _photo_orientation(side: _PhotoSide, s: "PhotoSettings") -> tuple[np.ndarray, np.ndarray]:
+    """The Gabor orientation and relative confidence of the photograph inside its mask,
+    made once per :class:`_PhotoSide` (two threads asking at once may both make it: the
+    same arrays)."""
+    from ..image import gabor_orientation_map, relative_confidence
+
+    if side.orientation is None:
+        a, c = gabor_orientation_map(_gray(side.photo), side.mask, orientations=s.orientations, sigma=s.sigma,
+                                     wavelength=s.wavelength, gamma=s.gamma)
+        rc = relative_confidence(c)
+        a.setflags(write=False)
+        rc.setflags(write=False)
+        side.orientation = (a, rc)
+    return side.orientation
+
+
+def _gray(c: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(0.2126 * c[..., 0] + 0.7152 * c[..., 1] + 0.0722 * c[..., 2], np.float32)
+
+
 # --------------------------------------------------------------------------- per view
 
 
@@ -246,8 +333,7 @@ class ViewResult:
 def _view(capture: Capture, view, strands: Strands, head: Mesh | None, s: PhotoSettings,
           parting_work: np.ndarray | None) -> ViewResult:
     from .._imageio import linear_to_srgb
-    from ..image import relative_confidence, view_hair_mask
-    from ..image import gabor_orientation_map
+    from ..image import gabor_orientation_map, relative_confidence
     from ..render import render_passes
 
     factor = _factor(view, s)
@@ -256,13 +342,8 @@ def _view(capture: Capture, view, strands: Strands, head: Mesh | None, s: PhotoS
         raise NodeError(f"view {view.name!r}: camera is {view.camera.width} x {view.camera.height} px but the "
                         f"image is {view.image.width} x {view.image.height}", input="capture")
     size = (cam.width, cam.height)
-    pixels = view.image.pixels
-    rgb = np.repeat(pixels, 3, axis=2) if pixels.shape[2] == 1 else pixels[..., :3]
-    if view.image.colorspace == "linear":
-        rgb = linear_to_srgb(rgb)
-    photo = np.clip(_resize(rgb, size), 0, 1)
-    mask_full = view_hair_mask(view, capture.shell, input_name="capture")
-    mask = _close(_resize(mask_full.astype(np.float32), size) > 0.5, s.mask_close)
+    side = _photo_side(capture, view, size, s)
+    photo, mask = side.photo, side.mask
 
     if len(strands):
         passes = render_passes(strands, cam, head=head, direction=parting_work is not None, width_mm=s.width_mm,
@@ -296,11 +377,9 @@ def _view(capture: Capture, view, strands: Strands, head: Mesh | None, s: PhotoS
     region = _erode(both, s.margin)
     if region.any():
         bank = dict(orientations=s.orientations, sigma=s.sigma, wavelength=s.wavelength, gamma=s.gamma)
-        gray = lambda c: np.ascontiguousarray(0.2126 * c[..., 0] + 0.7152 * c[..., 1] + 0.0722 * c[..., 2],  # noqa: E731
-                                               np.float32)
-        a_p, c_p = gabor_orientation_map(gray(photo), mask, **bank)
-        a_r, c_r = gabor_orientation_map(gray(render), hair, **bank)
-        rc_p, rc_r = relative_confidence(c_p), relative_confidence(c_r)
+        a_p, rc_p = _photo_orientation(side, s)
+        a_r, c_r = gabor_orientation_map(_gray(render), hair, **bank)
+        rc_r = relative_confidence(c_r)
         use = region & (rc_p >= s.min_confidence) & (rc_r >= s.min_confidence)
         d = np.abs(a_p[use] - a_r[use]).astype(np.float64) % math.pi
         err = np.degrees(np.minimum(d, math.pi - d)).astype(np.float32)

@@ -44,3 +44,55 @@ def test_backends_agree_on_the_scores(photo_case):
     assert abs(a["orientation"]["median_deg"] - b["orientation"]["median_deg"]) < 1e-6
     assert abs(a["orientation"]["mean_deg"] - b["orientation"]["mean_deg"]) < 0.05
     assert abs(a["direction"]["agreement"] - b["direction"]["agreement"]) < 1e-3
+
+
+def test_photographs_are_prepared_once_per_capture(photo_case, monkeypatch):
+    """A second groom scored against the same capture reuses each photograph's working-size
+    pixels, mask and Gabor orientation (the bank runs once per view, on the render); another
+    photograph in the same view is prepared afresh."""
+    import dataclasses
+
+    import numpy as np
+
+    import hairgraph.nodes.eval._photos as P
+
+    capture, truth, _ = photo_case
+    settings = PhotoSettings(views=("front",))
+    monkeypatch.setattr(P, "_photo_memo", {})
+    fresh = photo_metrics(capture, truth, settings=settings)
+    calls = []
+    import hairgraph.nodes.image as image
+
+    original = image.gabor_orientation_map
+
+    def counting(gray, mask, **kw):
+        calls.append(gray.shape)
+        return original(gray, mask, **kw)
+
+    monkeypatch.setattr(image, "gabor_orientation_map", counting)
+    again = photo_metrics(capture, truth, settings=settings)
+    assert again == fresh and len(calls) == 1  # the render's bank only
+    # half the strands: the photograph side is the memo's, the scores are the groom's
+    half = dataclasses.replace(truth, points=truth.points[: int(truth.counts[: len(truth) // 2].sum())],
+                               counts=truth.counts[: len(truth) // 2],
+                               follicle_ids=None if truth.follicle_ids is None else truth.follicle_ids[: len(truth) // 2],
+                               layers=None if truth.layers is None else truth.layers[: len(truth) // 2],
+                               widths=None if truth.widths is None else
+                               truth.widths[: int(truth.counts[: len(truth) // 2].sum())],
+                               colors=None if truth.colors is None else truth.colors[: len(truth) // 2])
+    calls.clear()
+    P._photo_memo.clear()
+    cold = photo_metrics(capture, half, settings=settings)
+    assert len(calls) == 2
+    calls.clear()
+    photo_metrics(capture, truth, settings=settings)  # fills the memo again
+    calls.clear()
+    assert photo_metrics(capture, half, settings=settings) == cold and len(calls) == 1
+    # a different photograph of the same view is not served from the memo
+    view = capture.view("front")
+    darker = dataclasses.replace(view.image, pixels=np.ascontiguousarray(view.image.pixels * 0.5))
+    other = dataclasses.replace(capture, views=tuple(dataclasses.replace(v, image=darker) if v.name == "front" else v
+                                                     for v in capture.views))
+    calls.clear()
+    photo_metrics(other, truth, settings=settings)
+    assert len(calls) == 2
