@@ -32,6 +32,7 @@ _PARAMS_DTYPE = np.dtype([
     ("cx", "<f4"), ("cy", "<f4"), ("cz", "<f4"), ("step", "<f4"),
     ("nx", "<i4"), ("ny", "<i4"), ("nz", "<i4"), ("max_steps", "<i4"),
     ("n_alpha", "<i4"), ("alpha_stride", "<i4"), ("follow", "<i4"), ("n_steer", "<i4"),
+    ("normal_steps", "<i4"),
 ])
 
 
@@ -170,7 +171,8 @@ def _turned(w: np.ndarray, n: np.ndarray, turn: np.ndarray) -> tuple[np.ndarray,
 
 
 def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: np.float32,
-                      max_steps: int, follow: int, turns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                      max_steps: int, follow: int, turns: np.ndarray,
+                      normal_steps: int = -1) -> tuple[np.ndarray, np.ndarray]:
     n = len(roots)
     points = np.zeros((n, max_steps + 1, 3), np.float32)
     points[:, 0] = roots
@@ -179,9 +181,11 @@ def _grow_layer_numpy(vol: _Volume, roots: np.ndarray, table: np.ndarray, step: 
     phase = np.zeros(n, np.int8)
     active = np.arange(n)
     none = len(table)
-    for _ in range(max_steps):
+    for it in range(max_steps):
         if len(active) == 0:
             break
+        if it == normal_steps:  # every strand has grown its steps along N (all start together)
+            phase[:] = 1
         p = pos[active]
         w, nrm = vol.tip_frame(p)
         q = p.copy()
@@ -270,7 +274,7 @@ class _OpenCLGrower:
     chunk = 1 << 14  # strands per launch: bounds the scratch rows to chunk x (M + 1) points
 
     def __init__(self, vol: _Volume, table: np.ndarray, step: np.float32, max_steps: int, follow: int,
-                 turns: np.ndarray):
+                 turns: np.ndarray, normal_steps: int = -1):
         import pyopencl as cl
 
         from hairgraph.nodes import _opencl
@@ -304,6 +308,7 @@ class _OpenCLGrower:
         params["alpha_stride"] = stride
         params["follow"] = int(follow)
         params["n_steer"] = len(turns)
+        params["normal_steps"] = int(normal_steps)
         self.params = _opencl.buffer(q, params.reshape(1))
         self.max_steps = max_steps
         self.scratch = None
@@ -370,7 +375,8 @@ class _OpenCLGrower:
 
 def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, step: float = 1.0,
                 length: float = 300.0, alpha_min: float = -8.0, alpha_max: float = 0.5, alpha_steps: int = 9,
-                steer: Sequence[float] = (), on_exit: str = "stop", inset: float = 0.0, backend: str = "numpy",
+                steer: Sequence[float] = (), on_exit: str = "stop", inset: float = 0.0,
+                normal_length: float | None = None, backend: str = "numpy",
                 progress=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grow one strand per root, layer by layer.
 
@@ -393,8 +399,11 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     max_steps = int(np.floor(length / step + 1e-9))
     follow = {"stop": 0, "follow": 1, "pass": 2}[on_exit]
     turns = steering_turns(steer)
+    # -1: along N for as long as the region allows (eq 8); else at most this many steps
+    normal_steps = -1 if normal_length is None else int(np.floor(normal_length / step + 1e-9))
     roots = np.ascontiguousarray(roots, np.float32)
-    grower = _OpenCLGrower(vol, table, step32, max_steps, follow, turns) if backend == "opencl" else None
+    grower = (_OpenCLGrower(vol, table, step32, max_steps, follow, turns, normal_steps)
+              if backend == "opencl" else None)
     counts = np.zeros(len(roots), np.int64)
     chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (strand indices, their points packed)
     levels = np.unique(layer_of)
@@ -403,7 +412,8 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
         if grower is not None:
             packed, c = grower.grow(roots[members])
         else:
-            points, c = _grow_layer_numpy(vol, roots[members], table, step32, max_steps, follow, turns)
+            points, c = _grow_layer_numpy(vol, roots[members], table, step32, max_steps, follow, turns,
+                                          normal_steps)
             _mark_used_numpy(vol, points, c)
             packed = points[np.arange(points.shape[1])[None, :] < c[:, None]]
             del points
@@ -426,7 +436,7 @@ def grow_layers(field: FlowField, roots: np.ndarray, layer_of: np.ndarray, *, st
     return out, counts.astype(np.int32), state
 
 
-@node("strands.grow", version=6)
+@node("strands.grow", version=7)
 def grow(field: FlowField, follicles: Follicles, *,
          step: Annotated[float, Range(0.05, None)] = 1.0,
          length: Annotated[float, Range(0.0, None, exclusive_min=True)] = 300.0,
@@ -437,6 +447,7 @@ def grow(field: FlowField, follicles: Follicles, *,
          steer: tuple[float, ...] = (),
          on_exit: Literal["stop", "follow", "pass"] = "stop",
          inset: Annotated[float, Range(0.0, 50.0)] = 0.0,
+         normal_length: Annotated[float, Range(0.0, None)] | None = None,
          backend: Literal["auto", "numpy", "opencl"] = "auto",
          ctx: Context) -> Strands:
     """Grow one strand per follicle through the flow field, layer by layer (paper §6.2).
@@ -487,6 +498,13 @@ def grow(field: FlowField, follicles: Follicles, *,
         there). A shell lies outside the outermost hair (scanned threads over it, a closing,
         a visual hull), and eq 9's largest alpha hugs it with layer 1; 0 (the paper) starts
         from the whole volume.
+    normal_length : float or None
+        At most this far (mm, rounded down to whole steps) along N before the flow phase
+        (eq 9) takes over. None (the paper): along N for as long as the next point stays in
+        the region, so a strand of an early layer rises through the whole hair thickness at
+        90 degrees to the flow. Hair leaves the scalp at a slant: with a few millimetres, the
+        flow phase's largest alpha (27 degrees outward at ``alpha_max`` 0.5) lifts the strand
+        while it already follows the flow.
     backend : {"auto", "numpy", "opencl"}
         Implementation; "auto" takes OpenCL where a device exists.
 
@@ -549,7 +567,7 @@ def grow(field: FlowField, follicles: Follicles, *,
     points, counts, _ = grow_layers(field, np.asarray(follicles.positions, np.float32)[order], layer_of[order],
                                     step=step, length=length, alpha_min=alpha_min, alpha_max=alpha_max,
                                     alpha_steps=alpha_steps, steer=steer, on_exit=on_exit, inset=inset,
-                                    backend=which, progress=ctx.progress)
+                                    normal_length=normal_length, backend=which, progress=ctx.progress)
     grown = counts >= 2
     if not grown.all():
         ctx.log.info("%d of %d follicles found no room to grow", int((~grown).sum()), n)

@@ -15,6 +15,7 @@ typedef struct {
     float cx, cy, cz, step;   // head centre, segment length d
     int nx, ny, nz, max_steps;
     int n_alpha, alpha_stride, follow, n_steer;
+    int normal_steps;  // steps along N at most (eq 8); -1: while the region allows
 } GrowParams;
 
 
@@ -65,7 +66,7 @@ inline int first_inside(float px, float py, float pz, float wx, float wy, float 
 // alpha keeps the strand inside, w turned about N by each steering angle (cos, sin, 1 - cos
 // after the alpha planes in `alphas`) is tried to both sides; the side with the larger alpha
 // wins, the positive one on a tie.
-inline int grow_step(float px, float py, float pz, int v, int *phase, float *q, int *qv,
+inline int grow_step(int it, float px, float py, float pz, int v, int *phase, float *q, int *qv,
                      __global const uchar *state, __global const float *flow, __global const float *normals,
                      __constant GrowParams *g, __constant float *alphas) {
     const float step = g->step;
@@ -89,6 +90,7 @@ inline int grow_step(float px, float py, float pz, int v, int *phase, float *q, 
     }
     float qx, qy, qz;
     int k;
+    if (*phase == 0 && it == g->normal_steps) *phase = 1;
     if (*phase == 0) {
         qx = px + step * nx; qy = py + step * ny; qz = pz + step * nz;
         k = voxel_of(qx, qy, qz, g);
@@ -147,7 +149,7 @@ __kernel void grow_layer(__global const uchar *state, __global uchar *used, __gl
     int v = voxel_of(p[0], p[1], p[2], g);  // the tip's voxel, carried from step to step
     if (v >= 0) used[v] = IN_REGION;
     for (int it = 0; it < g->max_steps; ++it) {
-        if (!grow_step(p[0], p[1], p[2], v, &phase, p, &v, state, flow, normals, g, alphas)) break;
+        if (!grow_step(it, p[0], p[1], p[2], v, &phase, p, &v, state, flow, normals, g, alphas)) break;
         if (v >= 0) used[v] = IN_REGION;
         out[3 * count] = p[0]; out[3 * count + 1] = p[1]; out[3 * count + 2] = p[2];
         ++count;

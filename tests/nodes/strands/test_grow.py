@@ -366,3 +366,55 @@ def test_a_length_beyond_the_memory_budget_is_refused_before_growing(meridian_fi
     with pytest.raises(NodeError) as e:
         grow(meridian_field, follicles_cap, layers="follicles", length=1e7, backend="numpy")
     assert e.value.input == "length" and "memory budget" in str(e.value)
+
+
+def _radial_run(strands) -> np.ndarray:
+    """Per strand, the number of leading segments that run along the radius (the meridian
+    field's N) within 1 degree."""
+    runs = np.zeros(len(strands), np.int64)
+    for i, pts in enumerate(np.split(strands.points, np.cumsum(strands.counts)[:-1])):
+        seg = np.diff(pts.astype(np.float64), axis=0)
+        radial = pts[:-1] / np.linalg.norm(pts[:-1], axis=1, keepdims=True)
+        along = np.einsum("ij,ij->i", seg, radial) / np.linalg.norm(seg, axis=1) > np.cos(np.radians(1.0))
+        runs[i] = len(along) if along.all() else int(np.argmin(along))
+    return runs
+
+
+def test_normal_length_bounds_the_rise_along_n(meridian_field, follicles_cap, grown):
+    """The paper's eq 8 rises along N while the region allows (layer 1: through the whole
+    hair thickness); normal_length = 3 mm stops the rise after three steps, and the flow
+    phase then lifts the strand at alpha_max's slant instead of straight up."""
+    bounded = grow(meridian_field, follicles_cap, layers="follicles", normal_length=3.0, backend="numpy")
+    assert np.median(_radial_run(grown)[grown.layers == 1]) > 6  # the paper: far along N
+    assert _radial_run(bounded).max() <= 3
+    np.testing.assert_array_equal(bounded.follicle_ids, grown.follicle_ids)  # every strand still grows
+    r = np.linalg.norm(bounded.points, axis=1)
+    assert r.min() >= R_HEAD - 1.0 and r.max() <= R_SHELL + 1.0
+    # the first segment after the rise turns towards the flow: about 27 degrees off N at alpha_max
+    first = [pts[3:5] for pts in np.split(bounded.points, np.cumsum(bounded.counts)[:-1]) if len(pts) > 5]
+    seg = np.array([b - a for a, b in first], np.float64)
+    radial = np.array([a / np.linalg.norm(a) for a, _ in first])
+    off_n = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", seg, radial) / np.linalg.norm(seg, axis=1), -1, 1)))
+    assert np.median(off_n) > 45.0
+    # None is the paper, bit for bit
+    same = grow(meridian_field, follicles_cap, layers="follicles", normal_length=None, backend="numpy")
+    np.testing.assert_array_equal(same.points, grown.points)
+
+
+def test_normal_length_zero_starts_in_the_flow_phase(meridian_field, follicles_cap):
+    """No step along N: a root in a voxel with flow turns at once; one in a head voxel (w = 0
+    there, so every candidate u of eq 9 is N) takes one step out before the flow takes over."""
+    none = grow(meridian_field, follicles_cap, layers="follicles", normal_length=0.0, on_exit="pass",
+                backend="numpy")
+    runs = _radial_run(none)
+    assert runs.max() <= 1 and (runs == 0).mean() > 0.3
+
+
+@needs_opencl
+@pytest.mark.parametrize("normal_length,on_exit", [(0.0, "pass"), (2.0, "pass"), (3.0, "stop")])
+def test_numpy_equals_opencl_normal_length(meridian_field, follicles_cap, normal_length, on_exit):
+    kw = dict(layers="follicles", length=120.0, on_exit=on_exit, normal_length=normal_length)
+    a = grow(meridian_field, follicles_cap, backend="numpy", **kw)
+    b = grow(meridian_field, follicles_cap, backend="opencl", **kw)
+    np.testing.assert_array_equal(a.counts, b.counts)
+    np.testing.assert_allclose(a.points, b.points, atol=1e-4)
