@@ -41,6 +41,8 @@ ROWS: dict[str, tuple[str, pathlib.Path, dict, dict]] = {
     "without-inset": ("reconstruct without the inset", RECONSTRUCT, {"inset": "0"}, {}),
     "without-turn": ("reconstruct with the paper's inward turns (alpha_min -8)", RECONSTRUCT, {},
                      {"grow.alpha_min": -8.0}),
+    "without-slant": ("reconstruct with the paper's rise along N (normal_length None)", RECONSTRUCT, {},
+                      {"grow.normal_length": None}),
     "without-waves": ("reconstruct without waves (strands.wave amplitude 0)", RECONSTRUCT, {},
                       {"wave.amplitude": 0.0}),
     "reconstruct": ("reconstruct.json (all together)", RECONSTRUCT, {}, {}),
