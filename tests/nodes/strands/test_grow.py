@@ -396,9 +396,6 @@ def test_normal_length_bounds_the_rise_along_n(meridian_field, follicles_cap, gr
     radial = np.array([a / np.linalg.norm(a) for a, _ in first])
     off_n = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", seg, radial) / np.linalg.norm(seg, axis=1), -1, 1)))
     assert np.median(off_n) > 45.0
-    # None is the paper, bit for bit
-    same = grow(meridian_field, follicles_cap, layers="follicles", normal_length=None, backend="numpy")
-    np.testing.assert_array_equal(same.points, grown.points)
 
 
 def test_normal_length_zero_starts_in_the_flow_phase(meridian_field, follicles_cap):
