@@ -147,16 +147,17 @@ def smooth(strands: Strands, *, iterations: Annotated[int, Range(0, 1000)] = 5,
     p = np.asarray(strands.points, np.float64).copy()
     off = strands.offsets
     counts = np.asarray(strands.counts)
-    first = np.zeros(len(p), bool)
-    last = np.zeros(len(p), bool)
-    first[off[:-1][counts > 0]] = True
-    last[off[1:][counts > 0] - 1] = True
-    interior = ~(first | last)
-    idx = np.flatnonzero(interior)
-    for _ in range(iterations):
-        for factor in (strength, -(strength + 0.03)):
-            mid = 0.5 * (p[idx - 1] + p[idx + 1])
-            p[idx] += factor * (mid - p[idx])
+    # every point but each strand's root and tip moves; its two neighbours are then in its own
+    # strand. Shifted slices over the whole array (no gathers) compute the same Jacobi update
+    # for every point, and the roots and tips, which also moved, are put back after each step.
+    ends = np.unique(np.concatenate([off[:-1][counts > 0], off[1:][counts > 0] - 1]))
+    kept = p[ends]
+    if len(p) >= 3:
+        inner = p[1:-1]
+        for _ in range(iterations):
+            for factor in (strength, -(strength + 0.03)):
+                inner += factor * (0.5 * (p[:-2] + p[2:]) - inner)
+                p[ends] = kept
     return Strands(points=p.astype(np.float32), counts=np.asarray(strands.counts, np.int32),
                    follicle_ids=np.asarray(strands.follicle_ids, np.int32), layers=np.asarray(strands.layers, np.int32),
                    widths=strands.widths, colors=strands.colors)

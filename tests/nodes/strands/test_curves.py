@@ -90,3 +90,32 @@ def test_resampling_beyond_the_memory_budget_is_refused_before_allocating(monkey
         resample(s, count=10**8)
     assert e.value.input == "count"
     assert resample(s, segment_length=1.0).counts.tolist() == [301]  # within the budget
+
+
+def _smooth_per_point(strands, iterations, strength):
+    """Taubin smoothing written point by point: each interior point from its two
+    neighbours' previous values (Jacobi), roots and tips fixed."""
+    p = strands.points.astype(np.float64)
+    for _ in range(iterations):
+        for factor in (strength, -(strength + 0.03)):
+            prev = p.copy()
+            start = 0
+            for c in strands.counts:
+                for i in range(start + 1, start + c - 1):
+                    p[i] = prev[i] + factor * (0.5 * (prev[i - 1] + prev[i + 1]) - prev[i])
+                start += c
+    return p.astype(np.float32)
+
+
+def test_smooth_equals_the_per_point_update_bit_for_bit():
+    """The whole-array slices give every strand (one, two or many points, any order) the
+    same numbers as the update written point by point."""
+    rng = np.random.default_rng(3)
+    counts = np.array([1, 2, 3, 7, 1, 40, 2, 15], np.int32)
+    s = Strands(rng.normal(size=(counts.sum(), 3)).astype(np.float32), counts,
+                np.arange(len(counts), dtype=np.int32), np.ones(len(counts), np.int32))
+    out = smooth(s, iterations=4, strength=0.6)
+    np.testing.assert_array_equal(out.points, _smooth_per_point(s, 4, 0.6))
+    ends = np.concatenate([s.offsets[:-1], s.offsets[1:] - 1])
+    np.testing.assert_array_equal(out.points[ends], s.points[ends])
+    assert not np.array_equal(out.points, s.points)
