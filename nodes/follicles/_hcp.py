@@ -15,22 +15,84 @@ _SQRT3 = np.sqrt(3.0)
 _LAYER = np.sqrt(2.0 / 3.0)  # distance between HCP layers, in sphere diameters
 
 
-def hcp_lattice(lo: np.ndarray, hi: np.ndarray, spacing: float) -> np.ndarray:
-    """Centres (N, 3) of spheres of diameter ``spacing`` in hexagonal close packing filling
-    the box [lo, hi]; layers ABAB... stacked along Y (the head's up axis)."""
-    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+def _lattice_shape(lo: np.ndarray, hi: np.ndarray, spacing: float) -> tuple[int, int, int]:
+    """(nx, ny, nz): sphere indices of :func:`hcp_lattice` along X, Y (layers) and Z."""
     r = 0.5 * spacing
     ny = int(np.ceil((hi[1] - lo[1]) / (_LAYER * spacing))) + 1
     nx = int(np.ceil((hi[0] - lo[0]) / spacing)) + 2
     nz = int(np.ceil((hi[2] - lo[2]) / (_SQRT3 * r))) + 2
-    i, j = np.meshgrid(np.arange(nx), np.arange(nz), indexing="ij")
-    out = []
-    for k in range(ny):  # (Wikipedia's HCP coordinates, with its z as our Y)
-        x = (2 * i + ((j + k) % 2)) * r
-        z = _SQRT3 * (j + (k % 2) / 3.0) * r
-        y = np.full(x.shape, _LAYER * spacing * k)
-        out.append(np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1))
-    return np.concatenate(out) + lo - [r, 0, r]
+    return nx, ny, nz
+
+
+def _lattice_centres(i: np.ndarray, j: np.ndarray, k: np.ndarray, lo: np.ndarray, spacing: float) -> np.ndarray:
+    """Centres (N, 3) of the spheres with indices (i, j, k) (one arithmetic for the whole
+    lattice and for its parts, so both give the same bits)."""
+    r = 0.5 * spacing
+    x = (2 * i + ((j + k) % 2)) * r  # (Wikipedia's HCP coordinates, with its z as our Y)
+    z = _SQRT3 * (j + (k % 2) / 3.0) * r
+    y = _LAYER * spacing * k
+    return np.stack([x, y, z], axis=1) + lo - [r, 0, r]
+
+
+def hcp_lattice(lo: np.ndarray, hi: np.ndarray, spacing: float) -> np.ndarray:
+    """Centres (N, 3) of spheres of diameter ``spacing`` in hexagonal close packing filling
+    the box [lo, hi]; layers ABAB... stacked along Y (the head's up axis). Ordered by layer
+    k, then i (X), then j (Z)."""
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    nx, ny, nz = _lattice_shape(lo, hi, spacing)
+    k, i, j = (a.ravel() for a in np.meshgrid(np.arange(ny), np.arange(nx), np.arange(nz), indexing="ij"))
+    return _lattice_centres(i, j, k, lo, spacing)
+
+
+def lattice_near(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, spacing: float, reach: float,
+                 *, chunk: int = 1 << 15) -> np.ndarray:
+    """The spheres of :func:`hcp_lattice` (lo, hi, spacing) whose centres may lie within
+    ``reach`` of any of ``points``: a superset of those that do, in the lattice's order, with
+    the same bits; work and memory in proportion to the points, not to the box's volume.
+
+    Parameters
+    ----------
+    points : (N, 3) array
+        Points inside the box.
+    lo, hi : (3,) arrays
+        The lattice's box.
+    spacing : float
+        Sphere diameter.
+    reach : float
+        Distance from the points.
+
+    Returns
+    -------
+    (M, 3) float64
+        Sphere centres.
+    """
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    nx, ny, nz = _lattice_shape(lo, hi, spacing)
+    r = 0.5 * spacing
+    p = np.asarray(points, np.float64) - lo + [r, 0.0, r]  # lattice frame: sphere (0, 0, 0) at the origin
+    # x = (2i + (j + k) % 2) r, y = layer k, z = sqrt3 (j + (k % 2) / 3) r: per axis the cell,
+    # and the rows' and layers' largest offset in cells, give each point's index range
+    cell = np.array([spacing, _LAYER * spacing, _SQRT3 * r])
+    shift = np.array([0.5, 0.0, 1.0 / 3.0])
+    first = np.floor((p - reach) / cell - shift).astype(np.int64)
+    width = (np.floor(2 * reach / cell + shift) + 2).astype(np.int64)
+    box = np.stack(np.meshgrid(*(np.arange(w) for w in width), indexing="ij"), axis=-1).reshape(-1, 3)
+    dims = np.array([nx, ny, nz])
+    keys = []
+    for a in range(0, len(p), chunk):
+        # neighbouring points share their first index: each once
+        f = np.clip(first[a:a + chunk], -width, dims) + width  # >= 0: a key per first index
+        f = np.unique((f[:, 1] * (nx + 2 * width[0]) + f[:, 0]) * (nz + 2 * width[2]) + f[:, 2])
+        f1, rest = np.divmod(f, (nx + 2 * width[0]) * (nz + 2 * width[2]))
+        f0, f2 = np.divmod(rest, nz + 2 * width[2])
+        f = np.stack([f0, f1, f2], axis=1) - width
+        idx = (f[:, None, :] + box[None]).reshape(-1, 3)
+        idx = idx[np.all((idx >= 0) & (idx < dims), axis=1)]
+        keys.append(np.unique((idx[:, 1] * nx + idx[:, 0]) * nz + idx[:, 2]))
+    key = np.unique(np.concatenate(keys)) if keys else np.zeros(0, np.int64)
+    k, rest = np.divmod(key, nx * nz)
+    i, j = np.divmod(rest, nz)
+    return _lattice_centres(i, j, k, lo, spacing)
 
 
 def region_area(region: SurfaceRegion) -> float:
@@ -38,24 +100,14 @@ def region_area(region: SurfaceRegion) -> float:
     return float(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
 
 
-def _lattice_count(lo: np.ndarray, hi: np.ndarray, spacing: float) -> float:
-    """Spheres :func:`hcp_lattice` makes for the box (as a float: it may not fit 64 bits)."""
-    r = 0.5 * spacing
-    ny = np.ceil((hi[1] - lo[1]) / (_LAYER * spacing)) + 1
-    nx = np.ceil((hi[0] - lo[0]) / spacing) + 2
-    nz = np.ceil((hi[2] - lo[2]) / (_SQRT3 * r)) + 2
-    return float(nx) * float(ny) * float(nz)
-
-
-def hcp_bytes(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, spacing: float, step: float) -> float:
-    """Peak bytes of :func:`hcp_points` (high side): the lattice (float64 centres built per
-    layer, concatenated, offset and queried against the samples: 127 bytes a sphere measured
-    on a 1.7e7-sphere lattice, 144 counted) and the surface samples with their k-d tree
-    (about 80 bytes a sample)."""
+def hcp_bytes(tri: np.ndarray, step: float) -> float:
+    """Peak bytes of :func:`hcp_points` (high side): the surface samples with their k-d tree
+    (about 80 bytes a sample) and the lattice spheres near them (at most 8 a sample, float64
+    centres queried against the samples: about 150 bytes a sphere)."""
     edge = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
     m = np.maximum(1.0, np.ceil(edge / step))
     samples = float(np.sum((m + 1) * (m + 2) / 2)) + 4.0 * len(tri)
-    return 144.0 * _lattice_count(lo, hi, spacing) + 80.0 * samples
+    return (80.0 + 8 * 150.0) * samples
 
 
 def hcp_points(region: SurfaceRegion, spacing: float, *, input: str = "spacing") -> tuple[np.ndarray, np.ndarray]:
@@ -69,13 +121,13 @@ def hcp_points(region: SurfaceRegion, spacing: float, *, input: str = "spacing")
     tri = mesh.vertices[mesh.faces[inside]]
     lo, hi = tri.reshape(-1, 3).min(axis=0) - spacing, tri.reshape(-1, 3).max(axis=0) + spacing
     step = max(0.5 * spacing, 1e-3)
-    check_memory(hcp_bytes(tri, lo, hi, spacing, step),
-                 what=f"hexagonal packing at a spacing of {spacing:.4g} mm ({_lattice_count(lo, hi, spacing):.3g} "
-                      f"lattice spheres)", input=input)
-    lattice = hcp_lattice(lo, hi, spacing)
+    check_memory(hcp_bytes(tri, step), what=f"hexagonal packing at a spacing of {spacing:.4g} mm", input=input)
     touch = spacing / np.sqrt(6.0)  # half the layer distance: each surface point claimed once
-    # cheap prefilter: near a densely sampled region surface, then exact distances
+    # cheap prefilter: near a densely sampled region surface, then exact distances. Only the
+    # lattice's spheres near the samples are made: the whole box's lattice grows with the
+    # count to the power 1.5, the surface's part in proportion to it
     samples = _surface_samples(tri, step)
+    lattice = lattice_near(samples, lo, hi, spacing, touch + step)
     dist, _ = cKDTree(samples).query(lattice, distance_upper_bound=touch + step)
     near = lattice[np.isfinite(dist)]
     if len(near) == 0:

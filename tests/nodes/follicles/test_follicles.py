@@ -8,7 +8,7 @@ from scipy.spatial import cKDTree
 
 from hairgraph import NodeError
 from hairgraph.nodes.follicles import assign_layers, hcp, layers, parting
-from hairgraph.nodes.follicles._hcp import hcp_lattice, region_area
+from hairgraph.nodes.follicles._hcp import hcp_lattice, lattice_near, region_area
 from hairgraph.nodes.scalp import closest_points
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, VOXEL_SCALP, Capture, Follicles, Image, Polyline3D, View, VoxelGrid
 
@@ -28,6 +28,26 @@ def test_hcp_lattice_is_close_packed():
     d, _ = cKDTree(pts).query(pts, k=13)
     inner = np.all((pts > 4) & (pts < 16), axis=1)
     np.testing.assert_allclose(d[inner, 1:], 2.0, atol=1e-9)  # 12 neighbours at one diameter
+
+
+@pytest.mark.parametrize("spacing", [0.7, 1.3, 2.0])
+def test_lattice_near_is_the_whole_lattices_part_near_the_points(spacing):
+    """The spheres made near the points hold every sphere of the whole box's lattice within
+    reach of them, with the same bits and in the lattice's order (so follicles.hcp packs the
+    same follicles as from the whole lattice), and not many more."""
+    rng = np.random.default_rng(3)
+    lo, hi = np.array([-7.0, 1.5, -3.0]), np.array([9.0, 17.0, 12.5])
+    pts = rng.uniform(lo + spacing, hi - spacing, size=(300, 3))
+    reach = spacing / np.sqrt(6.0) + 0.5 * spacing
+    whole = hcp_lattice(lo, hi, spacing)
+    near = lattice_near(pts, lo, hi, spacing, reach)
+    d, _ = cKDTree(pts).query(whole, distance_upper_bound=reach)
+    within = whole[np.isfinite(d)]
+    rows = {tuple(p): i for i, p in enumerate(whole)}
+    where = np.array([rows[tuple(p)] for p in near])  # KeyError: a centre not bit-equal to the lattice's
+    assert np.all(np.diff(where) > 0)  # the lattice's order
+    assert {tuple(p) for p in within} <= {tuple(p) for p in near}
+    assert len(near) <= 64 * len(pts)  # at most 4 x 4 x 4 spheres a point: its neighbourhood, not the box
 
 
 def test_hcp_spacing_within_5_percent(packed, head):
