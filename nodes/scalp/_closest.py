@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..types import Mesh
@@ -50,7 +52,7 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
     return out
 
 
-def closest_points(mesh: Mesh, points, *, candidates: int = 16, chunk: int = 65536):
+def closest_points(mesh: Mesh, points, *, candidates: int = 16, chunk: int = 32768, workers: int | None = None):
     """The closest point on a mesh's surface to each query point.
 
     Parameters
@@ -63,7 +65,10 @@ def closest_points(mesh: Mesh, points, *, candidates: int = 16, chunk: int = 655
         Triangles tested per point: those with the nearest centroids, plus every triangle
         around the nearest vertex (so large triangles beside small ones are not missed).
     chunk : int
-        Points processed at once (memory).
+        Points processed at once, per worker (memory: about 12 kB a point).
+    workers : int | None
+        Threads the chunks are shared among (NumPy releases the GIL in the arithmetic);
+        None: two, or one on a single CPU. The result does not depend on it.
 
     Returns
     -------
@@ -103,7 +108,8 @@ def closest_points(mesh: Mesh, points, *, candidates: int = 16, chunk: int = 655
     closest = np.empty_like(pts)
     face = np.empty(len(pts), np.int64)
     dist = np.empty(len(pts))
-    for s in range(0, len(pts), chunk):
+
+    def one(s: int) -> None:  # each chunk writes its own rows: the same bits in any order
         q = pts[s:s + chunk]
         _, near_faces = face_tree.query(q, k)
         near_faces = np.asarray(near_faces).reshape(len(q), -1)
@@ -117,4 +123,16 @@ def closest_points(mesh: Mesh, points, *, candidates: int = 16, chunk: int = 655
         closest[s:s + chunk] = c[rows, best]
         face[s:s + chunk] = cand[rows, best]
         dist[s:s + chunk] = np.sqrt(d2[rows, best])
+
+    starts = range(0, len(pts), chunk)
+    n_workers = min(workers if workers is not None else min(2, os.cpu_count() or 1), len(starts))
+    if n_workers > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=n_workers, thread_name_prefix="closest_points") as pool:
+            for fut in [pool.submit(one, s) for s in starts]:
+                fut.result()
+    else:
+        for s in starts:
+            one(s)
     return closest, face, dist

@@ -80,6 +80,15 @@ def test_closest_points_on_a_sphere(ball):
     assert np.allclose(np.sum((cp - ball.vertices[ball.faces[face, 0]]) * n, axis=1), 0, atol=1e-9)
 
 
+def test_closest_points_on_threads_gives_the_serial_bits(ball):
+    pts = np.random.default_rng(7).normal(scale=120.0, size=(5000, 3))
+    serial = closest_points(ball, pts, chunk=700, workers=1)
+    threaded = closest_points(ball, pts, chunk=700, workers=3)  # 8 chunks, the last one short
+    for a, b in zip(serial, threaded):
+        np.testing.assert_array_equal(a, b)
+    assert np.allclose(serial[2], np.abs(np.linalg.norm(pts, axis=1) - 100), atol=0.4)
+
+
 @pytest.fixture(scope="module")
 def real_head(cgal_head_off):
     m = load_mesh(cgal_head_off)
