@@ -349,8 +349,14 @@ class Strands:
 
     ``points`` (P, 3) float32 mm, all strands concatenated; ``counts`` (S,) int32 points per
     strand; ``follicle_ids`` (S,) int32 and ``layers`` (S,) int32 per strand (-1 / 0 when
-    unknown); optional ``widths`` (P,) float32 mm per point and ``colors`` (S, 3) float32
-    linear RGB per strand.
+    unknown); optional ``widths`` (P,) float32 mm per point, ``colors`` (S, 3) float32
+    linear RGB per strand and ``point_colors`` (P, 3) float32 linear RGB per point (root to
+    tip colour).
+
+    Where ``point_colors`` is set it is the colour, and ``colors`` holds each strand's mean of
+    it (so a consumer that knows only per-strand colour still reads a sensible one); a node
+    that rebuilds strands carries ``point_colors`` along with the points or drops it, never
+    keeps it when the points change count. ``point_colors`` without ``colors`` is invalid.
     """
 
     points: np.ndarray
@@ -359,9 +365,33 @@ class Strands:
     layers: np.ndarray
     widths: Optional[np.ndarray] = None
     colors: Optional[np.ndarray] = None
+    point_colors: Optional[np.ndarray] = None
 
     def __len__(self) -> int:
         return int(len(self.counts))
+
+    def colors_per_point(self) -> Optional[np.ndarray]:
+        """Colour of every point (P, 3) float32: ``point_colors``, else each strand's
+        ``colors`` repeated along it, else None."""
+        if self.point_colors is not None:
+            return np.asarray(self.point_colors, np.float32)
+        if self.colors is None:
+            return None
+        return np.repeat(np.asarray(self.colors, np.float32), np.asarray(self.counts, np.int64), axis=0)
+
+    def with_point_colors(self, point_colors: Optional[np.ndarray]) -> "Strands":
+        """These strands with ``point_colors`` (P, 3) set and ``colors`` their mean per strand
+        (None: both per-point colour dropped, per-strand colour kept)."""
+        if point_colors is None:
+            return dataclasses.replace(self, point_colors=None)
+        pc = np.ascontiguousarray(point_colors, np.float32).reshape(-1, 3)
+        if len(pc) != len(self.points):
+            raise ValueError(f"point_colors: {len(pc)} rows for {len(self.points)} points")
+        counts = np.asarray(self.counts, np.int64)
+        sums = np.add.reduceat(pc.astype(np.float64), self.offsets[:-1].clip(max=max(len(pc) - 1, 0)), axis=0) \
+            if len(pc) else np.zeros((len(counts), 3))
+        mean = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], 0.0)
+        return dataclasses.replace(self, colors=mean.astype(np.float32), point_colors=pc)
 
     @property
     def offsets(self) -> np.ndarray:

@@ -41,7 +41,8 @@ def _take_points(strands: Strands, sel: np.ndarray, counts: np.ndarray, keep: np
         strands, points=np.ascontiguousarray(strands.points[sel]), counts=np.asarray(counts, np.int32),
         follicle_ids=np.asarray(strands.follicle_ids)[k], layers=np.asarray(strands.layers)[k],
         widths=None if strands.widths is None else np.ascontiguousarray(np.asarray(strands.widths)[sel]),
-        colors=None if strands.colors is None else np.asarray(strands.colors)[k])
+        colors=None if strands.colors is None else np.asarray(strands.colors)[k],
+        point_colors=None if strands.point_colors is None else np.ascontiguousarray(np.asarray(strands.point_colors)[sel]))
 
 
 def degrade(strands: Strands, kind: str, *, head: Mesh | None = None, degrees: float = 30.0,

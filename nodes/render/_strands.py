@@ -87,6 +87,7 @@ class _Scene:
     height: int
     opacity: float
     visit: np.ndarray | None = None  # (V,) int32: the order the vertex kernels visit vertices in
+    vertex_albedo: np.ndarray | None = None  # (V, 4) float32 per-vertex albedo rgb (and 0), or None
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -125,6 +126,7 @@ class _Groom(NamedTuple):
     lo: np.ndarray
     hi: np.ndarray
     visit: np.ndarray
+    vertex_albedo: np.ndarray | None
 
 
 def _spread_bits(v: np.ndarray) -> np.ndarray:
@@ -191,7 +193,7 @@ def _groom(strands: Strands, p: dict) -> _Groom:
     which are held so that the identities stay theirs, and the parameters it depends on):
     rendering one groom through several cameras (``eval.photos``, ``render.strands``)
     prepares it once."""
-    arrays = (strands.points, strands.counts, strands.colors, strands.widths)
+    arrays = (strands.points, strands.counts, strands.colors, strands.widths, strands.point_colors)
     params = (p["seed"], tuple(np.asarray(p["hair_color"], np.float64).ravel()), float(p["color_variation"]))
     with _groom_lock:
         if _groom_memo and all(a is b for a, b in zip(_groom_memo[0][0], arrays)) and _groom_memo[0][1] == params:
@@ -233,8 +235,18 @@ def _prepare_groom(strands: Strands, p: dict) -> _Groom:
     else:
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     widths = None if strands.widths is None else np.ascontiguousarray(np.asarray(strands.widths, f32))
+    vertex_albedo = None
+    if strands.point_colors is not None:
+        # per-point colour: each vertex's own, with its strand's brightness and tint (the
+        # same draws as above, so the per-strand variation is that of per-strand colours)
+        pc = np.asarray(strands.point_colors, f32).reshape(-1, 3)
+        if len(pc) != len(P):
+            raise ValueError(f"strands: {len(pc)} point colours for {len(P)} points")
+        vertex_albedo = np.zeros((len(P), 4), f32)
+        vertex_albedo[:, :3] = np.clip(pc * (gain[:, None] * tint).astype(f32)[strand_of[:-1]], 0.0, 1.0)
     # (shared by every scene made from it: nothing writes into a scene's arrays)
-    return _Groom(P, strand_of, offsets.astype(np.int32), info, phase, widths, lo, hi, visit_order(P, offsets))
+    return _Groom(P, strand_of, offsets.astype(np.int32), info, phase, widths, lo, hi, visit_order(P, offsets),
+                  vertex_albedo)
 
 
 def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Scene:
@@ -273,7 +285,8 @@ def _scene(strands: Strands, camera: Camera, head: Mesh | None, p: dict) -> _Sce
                  root_width=p["width_mm"], tip_width=p["tip_width"], f_mean=0.5 * (K[0, 0] + K[1, 1]),
                  head_bias=HEAD_BIAS)
     return _Scene(P, strand_of, g.offsets, info, phase, g.widths, shade, cams, cell, head_maps,
-                  map_offsets, centre, int(camera.width), int(camera.height), float(p["opacity"]), g.visit)
+                  map_offsets, centre, int(camera.width), int(camera.height), float(p["opacity"]), g.visit,
+                  g.vertex_albedo)
 
 
 # --------------------------------------------------------------------------- NumPy twins
@@ -481,7 +494,10 @@ def _shade_numpy(sc: _Scene, first: np.ndarray, cum: np.ndarray) -> tuple[np.nda
     rt = rad[0] * T[0] + rad[1] * T[1] + rad[2] * T[2]
     N = _unit3(rad[0] - rt * T[0], rad[1] - rt * T[1], rad[2] - rt * T[2])
     info = sc.strand_info[s]
-    albedo = (info[:, 0], info[:, 1], info[:, 2])
+    if sc.vertex_albedo is not None:
+        albedo = (sc.vertex_albedo[:, 0], sc.vertex_albedo[:, 1], sc.vertex_albedo[:, 2])
+    else:
+        albedo = (info[:, 0], info[:, 1], info[:, 2])
     wobble = f32(0.04) * _wave(f32(3) * frac + sc.strand_phase[s])
     sh1 = f32(sp["s1"]) + info[:, 3] + wobble
     sh2 = f32(sp["s2"]) + info[:, 3] + wobble

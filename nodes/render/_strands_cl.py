@@ -70,6 +70,14 @@ def _visits(sc: S._Scene) -> tuple[np.ndarray, np.ndarray]:
     return visit, np.ascontiguousarray(visit[visit % 2 == 0])
 
 
+def _albedo_args(sc: S._Scene, ro) -> tuple:
+    """``shade_vertices``' per-vertex albedo buffer and flag (a one-element buffer and 0 where
+    the strands carry colour per strand)."""
+    if sc.vertex_albedo is None:
+        return ro(np.zeros(4, np.float32)), np.int32(0)
+    return ro(np.ascontiguousarray(sc.vertex_albedo, np.float32)), np.int32(1)
+
+
 def _input_buffer(queue, array):
     """A read-only device buffer of ``array``: on a CPU device (PoCL) over the array's own
     memory (no copy: the groom's points and the light maps are tens of MB a view), else a
@@ -154,7 +162,7 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     cl.Kernel(prog, "shade_vertices")(
         queue, lanes, None, P, n_v, visit_buf, strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase),
         widths_buf, np.int32(has_widths), params_buf, lights, first_buf, ro(cum), ro(sc.head_maps),
-        geo_buf, color_buf)
+        *_albedo_args(sc, ro), geo_buf, color_buf)
     stage("vertices")
 
     # 3. binning
@@ -228,7 +236,7 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
         ro(sc.offsets),
         ro(sc.strand_info), ro(sc.strand_phase), ro(sc.widths if has_widths else np.zeros(1, np.float32)),
         np.int32(has_widths), ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(cum), ro(sc.head_maps),
-        geo_buf, color_buf)
+        *_albedo_args(sc, ro), geo_buf, color_buf)
     cl.enqueue_copy(queue, geo, geo_buf)
     cl.enqueue_copy(queue, color, color_buf)
     raw = np.full(sc.map_offsets[-1], np.inf, np.float32)

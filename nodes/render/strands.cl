@@ -238,6 +238,8 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
                              __global const float *restrict first,          // filtered first-hit maps
                              __global const float *restrict cum,            // deep opacity prefix sums
                              __global const float *restrict head_maps,      // head depth maps, inf = none
+                             __global const float4 *restrict vertex_albedo, // per vertex rgb, or NULL-sized
+                             const int has_vertex_albedo,
                              __global float4 *restrict geo, __global float4 *restrict color)
 {
     // LANES consecutive vertices of the visiting order per work-item (strands grouped by
@@ -297,7 +299,12 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
         Nx[k] = N.x; Ny[k] = N.y; Nz[k] = N.z;
         T1x[k] = T1.x; T1y[k] = T1.y; T1z[k] = T1.z;
         T2x[k] = T2.x; T2y[k] = T2.y; T2z[k] = T2.z;
-        Ar[k] = info.x; Ag[k] = info.y; Ab[k] = info.z;
+        if (has_vertex_albedo) {
+            const float4 a = vertex_albedo[i];
+            Ar[k] = a.x; Ag[k] = a.y; Ab[k] = a.z;
+        } else {
+            Ar[k] = info.x; Ag[k] = info.y; Ab[k] = info.z;
+        }
     }
     const vfloat px = vload8(0, Px), py = vload8(0, Py), pz = vload8(0, Pz);
     const vfloat tx = vload8(0, Tx), ty = vload8(0, Ty), tz = vload8(0, Tz);

@@ -3,10 +3,12 @@
 Nodes: ``strands.grow`` (layered growth through the flow field, NumPy and OpenCL),
 ``strands.resample`` and ``strands.smooth`` (export-friendly curves), ``strands.clear_head``
 (no point inside the head mesh: an exact test and a push to the surface), ``strands.wave``
-(waves whose swing is measured in the photographs).
+(waves whose swing is measured in the photographs), ``strands.colour_from_photos`` (a
+root-to-tip colour per strand from the photographs).
 """
 
 from ._clear import clear_head, push_out_of_mesh
+from ._colour import ColourResult, colour_from_photos, recover_colours
 from ._curves import resample, resample_polylines, smooth
 from ._grow import alpha_candidates, grow, grow_layers
 from ._interpolate import InterpolateOutputs, interpolate
@@ -14,4 +16,4 @@ from ._wave import field_wave_transfer, measured_swing, wave, wave_polylines
 
 __all__ = ["grow", "grow_layers", "alpha_candidates", "resample", "smooth", "resample_polylines", "clear_head",
            "push_out_of_mesh", "wave", "wave_polylines", "measured_swing", "field_wave_transfer",
-           "interpolate", "InterpolateOutputs"]
+           "interpolate", "InterpolateOutputs", "colour_from_photos", "recover_colours", "ColourResult"]

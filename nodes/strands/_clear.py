@@ -94,8 +94,8 @@ def clear_head(strands: Strands, head: Mesh, *,
     Returns
     -------
     Strands
-        The same strands (counts, ids, layers, widths, colours) with no point inside the
-        head.
+        The same strands (counts, ids, layers, widths, colours per strand and per point)
+        with no point inside the head.
 
     Notes
     -----
@@ -122,4 +122,5 @@ def clear_head(strands: Strands, head: Mesh, *,
     ctx.log.info("clear_head: %d of %d points (%.3f%%) inside the head moved to %.2f mm outside it", moved, len(pts),
                  100.0 * moved / max(len(pts), 1), clearance)
     return Strands(points=moved_pts.astype(np.float32), counts=strands.counts, follicle_ids=strands.follicle_ids,
-                   layers=strands.layers, widths=strands.widths, colors=strands.colors)
+                   layers=strands.layers, widths=strands.widths, colors=strands.colors,
+                   point_colors=strands.point_colors)

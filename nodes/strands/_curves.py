@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from typing import Annotated
 
 import numpy as np
@@ -75,7 +77,7 @@ def resample(strands: Strands, *, segment_length: Annotated[float | None, Range(
     -------
     Strands
         The resampled strands, with the follicle id, layer, colour of each strand kept and
-        widths interpolated.
+        widths and per-point colours interpolated.
 
     Notes
     -----
@@ -103,12 +105,18 @@ def resample(strands: Strands, *, segment_length: Annotated[float | None, Range(
     ctx.check_memory(64.0 * new_points, what=f"{new_points:.3g} resampled strand points", input=asked)
     pts, counts, widths = resample_polylines(strands.points, strands.counts, segment_length=segment_length,
                                              count=count, values=strands.widths)
-    return Strands(
+    out = Strands(
         points=pts.astype(np.float32), counts=counts, follicle_ids=np.asarray(strands.follicle_ids, np.int32),
         layers=np.asarray(strands.layers, np.int32),
         widths=None if widths is None else widths.astype(np.float32),
         colors=strands.colors,
     )
+    if strands.point_colors is None:
+        return out
+    pc = np.asarray(strands.point_colors, np.float64)
+    pc = np.stack([resample_polylines(strands.points, strands.counts, segment_length=segment_length, count=count,
+                                      values=pc[:, c])[2] for c in range(3)], axis=1)
+    return dataclasses.replace(out, point_colors=pc.astype(np.float32))
 
 
 @node("strands.smooth", version=1)
@@ -129,7 +137,8 @@ def smooth(strands: Strands, *, iterations: Annotated[int, Range(0, 1000)] = 5,
     Returns
     -------
     Strands
-        Smoothed strands: same counts, follicle ids, layers, widths and colours.
+        Smoothed strands: same counts, follicle ids, layers, widths and colours (per strand
+        and per point).
 
     Notes
     -----
@@ -160,4 +169,4 @@ def smooth(strands: Strands, *, iterations: Annotated[int, Range(0, 1000)] = 5,
                 p[ends] = kept
     return Strands(points=p.astype(np.float32), counts=np.asarray(strands.counts, np.int32),
                    follicle_ids=np.asarray(strands.follicle_ids, np.int32), layers=np.asarray(strands.layers, np.int32),
-                   widths=strands.widths, colors=strands.colors)
+                   widths=strands.widths, colors=strands.colors, point_colors=strands.point_colors)

@@ -170,7 +170,7 @@ def _hair_coverage(strands: Strands, camera: Camera, mesh, params: dict, backend
     flat = dict(params)
     flat.update(hair_color=(1.0, 1.0, 1.0), color_variation=0.0, lights=((0.0, 0.0, -1.0, 0.0),), ambient=1.0, specular=(0.0, 0.0),
                 shadow_density=0.0, skin_color=(0.0, 0.0, 0.0), background=(0.0, 0.0, 0.0))
-    bare = dataclasses.replace(strands, colors=None)
+    bare = dataclasses.replace(strands, colors=None, point_colors=None)
     rgba = render_strands(bare, camera, head=mesh, backend=backend, seed=seed, **flat)
     return rgba[..., 0]
 

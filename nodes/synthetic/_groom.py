@@ -20,7 +20,7 @@ import numpy as np
 from ..types import HeadModel, Strands
 from ._field import GridField
 
-__all__ = ["grow_groom", "spread_roots", "layer_numbers"]
+__all__ = ["grow_groom", "spread_roots", "layer_numbers", "colour_pattern_colours", "STREAK_COLOURS"]
 
 _GRAVITY = np.array([0.0, -1.0, 0.0])
 
@@ -98,8 +98,10 @@ class _WavePhase:
 def grow_groom(head: HeadModel, parting: np.ndarray, *, count: int = 23000, length: float = 250.0,
                waviness: float = 3.0, volume: float = 20.0, seed: int = 0, points: int = 200,
                clearance: float = 1.0, wavelength: float = 30.0, color=(0.13, 0.07, 0.035),
-               width: float = 0.08, progress=None) -> Strands:
-    """Grow a hairstyle; see the module docstring. Lengths in mm."""
+               width: float = 0.08, colour_pattern: str = "uniform", progress=None) -> Strands:
+    """Grow a hairstyle; see the module docstring. Lengths in mm. ``colour_pattern``
+    "streaks" adds root-to-tip colour (:func:`colour_pattern`); "uniform" (the default)
+    gives one colour per strand, bit for bit as before the pattern existed."""
     from scipy.spatial import cKDTree
 
     rng = np.random.default_rng(seed)
@@ -172,9 +174,50 @@ def grow_groom(head: HeadModel, parting: np.ndarray, *, count: int = 23000, leng
     colors = (np.asarray(color, np.float64)[None, :] * tone).astype(np.float32)
     taper = np.linspace(1.0, 0.5, points)
     widths = np.tile(width * taper, count).astype(np.float32)
-    return Strands(points=strands_pts.astype(np.float32), counts=np.full(count, points, np.int32),
-                   follicle_ids=np.arange(count, dtype=np.int32), layers=layers, widths=widths,
-                   colors=colors)
+    out = Strands(points=strands_pts.astype(np.float32), counts=np.full(count, points, np.int32),
+                  follicle_ids=np.arange(count, dtype=np.int32), layers=layers, widths=widths,
+                  colors=colors)
+    if colour_pattern == "uniform":
+        return out
+    if colour_pattern != "streaks":
+        raise ValueError(f"colour_pattern must be 'uniform' or 'streaks', not {colour_pattern!r}")
+    return out.with_point_colors(colour_pattern_colours(roots, colors, points, seed=seed))
+
+
+#: The streaks' colours (linear RGB): a light golden blonde and a copper red.
+STREAK_COLOURS = ((0.6, 0.4, 0.18), (0.45, 0.1, 0.03))
+
+
+def colour_pattern_colours(roots: np.ndarray, colors: np.ndarray, points: int, *, seed: int = 0,
+                           root_gain: float = 0.35, tip_gain: float = 2.2, locks: int = 14,
+                           lock_radius: float = 18.0) -> np.ndarray:
+    """Per-point colours (S * points, 3) float32 of the "streaks" pattern, root first.
+
+    Each strand's own colour (``colors``, per strand) darkens toward the root and lightens
+    toward the tip (a gain from ``root_gain`` to ``tip_gain``, linear in arc length up to
+    two thirds of it, then constant); ``locks`` locks of roots within ``lock_radius`` mm of a
+    random root (soft-edged) turn, over the outer two thirds of their length, toward one of
+    the :data:`STREAK_COLOURS` (lighter and redder strands). Drawn from its own random
+    stream (``seed``), so the strands' geometry is the same with or without the pattern.
+    """
+    rng = np.random.default_rng([int(seed), 0xC0100])
+    S = len(roots)
+    t = np.linspace(0.0, 1.0, points)
+    gain = root_gain + (tip_gain - root_gain) * np.clip(t / 0.67, 0.0, 1.0)  # (points,)
+    base = np.asarray(colors, np.float64)[:, None, :] * gain[None, :, None]  # (S, points, 3)
+    centres = roots[rng.choice(S, size=min(locks, S), replace=False)] if S else np.zeros((0, 3))
+    streak = np.zeros(S)
+    hue = np.zeros(S, np.int64)
+    for k, c in enumerate(centres):
+        d = np.linalg.norm(roots - c, axis=1)
+        w = np.clip(1.5 - d / lock_radius, 0.0, 1.0)  # full within 0.5 r, none beyond 1.5 r
+        take = w > streak
+        streak[take], hue[take] = w[take], k % len(STREAK_COLOURS)
+    along = np.clip((t - 0.2) / 0.3, 0.0, 1.0)  # the streak fades in over 20-50% of the length
+    mix = (0.85 * streak)[:, None] * along[None, :]  # (S, points)
+    target = np.asarray(STREAK_COLOURS, np.float64)[hue]  # (S, 3)
+    out = base * (1.0 - mix[..., None]) + target[:, None, :] * mix[..., None]
+    return np.clip(out, 0.0, 1.0).reshape(-1, 3).astype(np.float32)
 
 
 def _final_clearance(field: GridField, points: np.ndarray, clearance: float) -> np.ndarray:

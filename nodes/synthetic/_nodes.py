@@ -87,6 +87,7 @@ def groom(head: HeadModel, *, parting: Literal["head", "centre", "side"] = "head
           count: Annotated[int, Range(1, 500000)] = 23000,
           points: Annotated[int, Range(4, 2000)] = 200,
           color: tuple[float, float, float] = (0.13, 0.07, 0.035),
+          colour_pattern: Literal["uniform", "streaks"] = "uniform",
           seed: int = 0, ctx: Context) -> GroomOutputs:
     """Ground-truth hair grown on a synthetic head, with exact strands.
 
@@ -110,6 +111,14 @@ def groom(head: HeadModel, *, parting: Literal["head", "centre", "side"] = "head
         Points per strand (root first), evenly spaced along it.
     color : tuple of float
         Mean linear RGB hair colour; each strand varies around it.
+    colour_pattern : {"uniform", "streaks"}
+        "uniform" (the default: one colour per strand, ``point_colors`` None, bit for bit
+        the strands of before the option, so the accuracy suite's captures and published
+        numbers stay as they are) or "streaks", opt-in: a colour worth recovering from the
+        photographs, per point (``point_colors``; ``colors`` their mean per strand): roots
+        darker (0.35 x) and tips lighter (2.2 x) than the strand's colour, and fourteen
+        locks of neighbouring roots with lighter (golden) or redder (copper) lengths.
+        The geometry is the same either way.
     seed : int
         Random seed: the same seed gives bit-identical strands.
 
@@ -142,7 +151,7 @@ def groom(head: HeadModel, *, parting: Literal["head", "centre", "side"] = "head
     if len(curve) < 2:
         raise NodeError("the head has no parting polyline", input="head")
     strands = grow_groom(head, curve, count=count, length=length, waviness=waviness, volume=volume,
-                         seed=seed, points=points, color=color,
+                         seed=seed, points=points, color=color, colour_pattern=colour_pattern,
                          progress=lambda done, total, msg: ctx.progress(done, total, msg))
     return GroomOutputs(strands, Polyline3D(curve, closed=False))
 

@@ -87,18 +87,24 @@ def _taper(points: np.ndarray, counts: np.ndarray, root_width: float, tip_width:
 
 
 def _curve_geometry(strands: Strands, resample_to: int | None, root_width: float, tip_width: float
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points (mm), counts and per-point widths (mm) of the curves to write."""
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """Points (mm), counts, per-point widths (mm) and per-point colours (or None) of the
+    curves to write."""
     points = np.asarray(strands.points)
     counts = np.asarray(strands.counts, np.int64)
     widths = None if strands.widths is None else np.asarray(strands.widths, np.float64)
+    colours = None if strands.point_colors is None else np.asarray(strands.point_colors, np.float64)
     if resample_to is not None:
         from ..strands import resample_polylines
-        points, counts, widths = resample_polylines(np.asarray(points, np.float64), counts,
-                                                    count=int(resample_to), values=widths)
+        src = np.asarray(points, np.float64)
+        points, new_counts, widths = resample_polylines(src, counts, count=int(resample_to), values=widths)
+        if colours is not None:
+            colours = np.stack([resample_polylines(src, counts, count=int(resample_to), values=colours[:, c])[2]
+                                for c in range(3)], axis=1)
+        counts = new_counts
     if widths is None:
         widths = _taper(points, counts, root_width, tip_width)
-    return points, counts, widths
+    return points, counts, widths, colours
 
 
 def _define_binding(curves, binding: ScalpBinding) -> None:
@@ -121,7 +127,7 @@ def _define_curves(stage, path: str, strands: Strands, *, scale: float, curve_ty
                    wrap: str, resample_to: int | None, root_width: float, tip_width: float,
                    purpose: str | None = None, binding: ScalpBinding | None = None):
     from pxr import Sdf, UsdGeom
-    points, counts, widths = _curve_geometry(strands, resample_to, root_width, tip_width)
+    points, counts, widths, colours = _curve_geometry(strands, resample_to, root_width, tip_width)
     p32 = (points * scale).astype(np.float32) if scale != 1.0 else np.asarray(points, np.float32)
     widths = np.asarray(widths * scale, np.float32)
     curves = UsdGeom.BasisCurves.Define(stage, path)
@@ -141,7 +147,9 @@ def _define_curves(stage, path: str, strands: Strands, *, scale: float, curve_ty
         _ints(strands.follicle_ids))
     primvars.CreatePrimvar("layer", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform).Set(
         _ints(strands.layers))
-    if strands.colors is not None:
+    if colours is not None:  # root to tip: one colour per point
+        curves.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(_vec3f(colours.astype(np.float32)))
+    elif strands.colors is not None:
         curves.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform).Set(_vec3f(strands.colors))
     if binding is not None:
         _define_binding(curves, binding)

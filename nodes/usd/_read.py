@@ -82,6 +82,21 @@ def _uniform_primvar(primvars, name: str, n_curves: int, n_points: int, time):
     return None
 
 
+def _vertex_primvar(primvars, name: str, n_points: int, time):
+    """A primvar as one value per point (vertex or varying with as many values), else None."""
+    from pxr import UsdGeom
+    pv = primvars.GetPrimvar(name)
+    if not pv or not pv.HasValue():
+        return None
+    value = pv.ComputeFlattened(time)
+    if value is None:
+        return None
+    a = np.asarray(value)
+    if pv.GetInterpolation() in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(a) == n_points:
+        return a
+    return None
+
+
 def read_strands(path: os.PathLike | str, *, purposes: tuple[str, ...] = ("default", "render"),
                  prim_path: str | None = None, with_binding: bool = False):
     """Every BasisCurves prim of a USD file as one :class:`Strands` (mm, Y up).
@@ -104,7 +119,9 @@ def read_strands(path: os.PathLike | str, *, purposes: tuple[str, ...] = ("defau
         curves with pinned or Catmull-Rom bases the curve passes through them); widths
         (mm) when every prim has vertex or constant widths; ``follicle_ids`` and ``layers``
         from ``primvars:follicleId`` / ``primvars:layer`` when present (else -1 / 0);
-        colours from a uniform or constant ``primvars:displayColor`` on every prim.
+        colours from a uniform or constant ``primvars:displayColor`` on every prim (per
+        strand), or a vertex one (root-to-tip: ``point_colors``, and ``colors`` their mean
+        per curve).
     ScalpBinding or None
         Only with ``with_binding``: the roots' attachment to the head when every prim has it
         (``primvars:skinprim``, ``skinprimuv`` and ``surface_uv_coordinate``, uniform, and the
@@ -163,12 +180,18 @@ def read_strands(path: os.PathLike | str, *, purposes: tuple[str, ...] = ("defau
         fid = _uniform_primvar(primvars, "follicleId", n, len(points), time)
         lay = _uniform_primvar(primvars, "layer", n, len(points), time)
         col = _uniform_primvar(primvars, "displayColor", n, len(points), time)
+        vcol = None if col is not None else _vertex_primvar(primvars, "displayColor", len(points), time)
+        if vcol is not None:  # root-to-tip colour: per point, and its mean per curve
+            vcol = np.asarray(vcol, np.float64).reshape(-1, 3)
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).clip(max=max(len(points) - 1, 0))
+            sums = np.add.reduceat(vcol, starts, axis=0) if len(vcol) else np.zeros((n, 3))
+            col = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], 0.0)
         binding = _read_binding(stage, prim, primvars, n, len(points), time) if with_binding else None
         parts.append(dict(
             binding=binding, points=_apply(M, points), counts=counts, widths=widths,
             follicle_ids=np.full(n, -1, np.int64) if fid is None else fid.astype(np.int64),
             layers=np.zeros(n, np.int64) if lay is None else lay.astype(np.int64),
-            colors=None if col is None else np.asarray(col, np.float64).reshape(-1, 3)))
+            colors=None if col is None else np.asarray(col, np.float64).reshape(-1, 3), point_colors=vcol))
     if not parts:
         raise NodeError(f"{path}: no BasisCurves prims with purpose in {list(purposes)}", input="path")
     widths = None
@@ -177,12 +200,15 @@ def read_strands(path: os.PathLike | str, *, purposes: tuple[str, ...] = ("defau
     colors = None
     if all(p["colors"] is not None for p in parts):
         colors = np.concatenate([p["colors"] for p in parts]).astype(np.float32)
+    point_colors = None
+    if all(p["point_colors"] is not None for p in parts):
+        point_colors = np.concatenate([p["point_colors"] for p in parts]).astype(np.float32)
     strands = Strands(
         points=np.concatenate([p["points"] for p in parts]).astype(np.float32),
         counts=np.concatenate([p["counts"] for p in parts]).astype(np.int32),
         follicle_ids=np.concatenate([p["follicle_ids"] for p in parts]).astype(np.int32),
         layers=np.concatenate([p["layers"] for p in parts]).astype(np.int32),
-        widths=widths, colors=colors)
+        widths=widths, colors=colors, point_colors=point_colors)
     if not with_binding:
         return strands
     return strands, _joined_binding(path, stage, [p["binding"] for p in parts], strands)

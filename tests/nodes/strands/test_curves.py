@@ -119,3 +119,18 @@ def test_smooth_equals_the_per_point_update_bit_for_bit():
     ends = np.concatenate([s.offsets[:-1], s.offsets[1:] - 1])
     np.testing.assert_array_equal(out.points[ends], s.points[ends])
     assert not np.array_equal(out.points, s.points)
+
+
+def test_resample_and_smooth_carry_point_colours():
+    s, _ = _helices()
+    t = np.concatenate([np.linspace(0.0, 1.0, c) for c in s.counts])
+    s = s.with_point_colors(np.stack([t, 1 - t, 0.5 + 0 * t], axis=1))
+    r = resample(s, segment_length=2.0)
+    assert r.point_colors.shape == (len(r.points), 3)
+    first, last = r.offsets[:-1], r.offsets[1:] - 1
+    np.testing.assert_allclose(r.point_colors[first], [[0, 1, 0.5]] * len(s), atol=1e-6)
+    np.testing.assert_allclose(r.point_colors[last], [[1, 0, 0.5]] * len(s), atol=1e-6)
+    np.testing.assert_allclose(r.colors, r.point_colors.reshape(len(s), -1, 3).mean(axis=1) if
+                               len(set(r.counts)) == 1 else r.colors, rtol=0.02)
+    m = smooth(s, iterations=2)
+    assert m.point_colors is s.point_colors

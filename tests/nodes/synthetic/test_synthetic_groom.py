@@ -79,3 +79,37 @@ def test_side_parting(model):
     out = groom(model, parting="side", count=300, points=30)
     assert out.parting.points[:, 0].min() > 10
     assert not inside_mesh(model.mesh, out.strands.points).any()
+
+
+def test_colour_pattern_is_opt_in_and_leaves_the_geometry(model, hair):
+    # default: one colour per strand, no per-point colour; "streaks": the same strands (bit for
+    # bit) with root-to-tip colour whose mean per strand is the per-strand colour
+    streaks = groom(model, count=1500, points=60, length=220.0, waviness=3.0, seed=3,
+                    colour_pattern="streaks").strands
+    plain = hair.strands
+    assert plain.point_colors is None and plain.colors.shape == (1500, 3)
+    np.testing.assert_array_equal(streaks.points, plain.points)
+    np.testing.assert_array_equal(streaks.widths, plain.widths)
+    pc = streaks.point_colors.reshape(1500, 60, 3)
+    np.testing.assert_allclose(streaks.colors, pc.mean(axis=1), rtol=1e-5, atol=1e-6)
+    lum = pc @ np.array([0.2126, 0.7152, 0.0722])
+    assert np.all(lum[:, 0] < 0.5 * lum[:, -1])  # dark roots, light tips on every strand
+    # the plain groom's own colour at mid-length, most strands; some (the locks) much redder
+    # or lighter than their own colour would be
+    expected_tip = plain.colors * 2.2
+    off = np.linalg.norm(pc[:, -1] - np.clip(expected_tip, 0, 1), axis=1) > 0.05
+    assert 0.05 < off.mean() < 0.6
+
+
+def test_colour_pattern_streaks_are_locks_of_neighbouring_roots(model):
+    s = groom(model, count=800, points=20, seed=2, colour_pattern="streaks").strands
+    roots = s.points[s.offsets[:-1]].astype(np.float64)
+    tips = s.point_colors.reshape(800, 20, 3)[:, -1]
+    red = tips[:, 0] / np.maximum(tips[:, 1], 1e-6)
+    streak = np.abs(red - np.median(red)) > 0.3 * np.median(red)
+    assert streak.sum() >= 10
+    from scipy.spatial import cKDTree
+
+    # a streak strand's nearest root is mostly a streak strand too (locks, not salt and pepper)
+    _, nb = cKDTree(roots).query(roots[streak], k=2)
+    assert streak[nb[:, 1]].mean() > 0.6
