@@ -2,7 +2,7 @@
 
     python benchmarks/accuracy.py [--graph graphs/seed.json] [--strands 23000] [--paper-size]
                                   [--cases straight-centre,...] [--out DIR] [--json FILE] [--report]
-                                  [--input NAME=VALUE ...]
+                                  [--input NAME=VALUE ...] [--set NODE.PARAM=JSON ...] [--render-hair]
 
 For each case a synthetic head and ground-truth groom are made (``synthetic.head``,
 ``synthetic.groom``), photographed into a capture folder (``synthetic.capture``), and the
@@ -12,6 +12,14 @@ them with the ground truth (contracts.md, "Strand accuracy metrics"), with the c
 head and shell for the region metrics. Both stages run through the engine, so a rerun
 reuses the cache. Prints one table row per case (markdown, for the README) and each case's
 full table; ``--json`` writes every metric, ``--report`` each case's HTML report.
+
+``--render-hair``: a graph with render hair (graphs/reconstruct.json: ``strands.interpolate``
+on the cleared reconstruction, output ``render_hair``, count from its ``render_strands``
+input, default 100,000) is measured twice: the guides (the ``strands`` output, comparable
+with seed.json's and earlier figures: the main table and every key of the JSON as before)
+and the render hair against the same truth (the JSON's ``render_hair`` key per case, a
+second table, and a guides-against-render summary: F1 signed at 3 mm / 30 deg, density
+std / mean per 2 mm voxel beside the truth's, points inside the head by the exact test).
 
 Cases (23,000 strands each by default, as the paper's figure):
 
@@ -65,11 +73,32 @@ def synthetic_graph(head_params: dict, groom_params: dict, *, strands: int, widt
     }
 
 
+def render_summary(metrics: dict) -> dict:
+    """Guides against render hair (a case's metrics with ``render_hair``): F1 signed at
+    3 mm / 30 deg, density std / mean per 2 mm voxel (pred and truth), exact inside-head points."""
+    def row(m: dict) -> dict:
+        f1 = next(t["signed"]["f1"] for t in m["thresholds"] if (t["distance_mm"], t["angle_deg"]) == (3.0, 30.0))
+        fine = next((sc for sc in m["density"].get("scales", []) if sc["block"] == 1), {})  # 2 mm voxels
+        return {"strands": m["pred"]["strands"], "f1_signed_3mm_30deg": f1, "density_cv_2mm": fine.get("pred_cv"),
+                "truth_density_cv_2mm": fine.get("truth_cv"),
+                "points_inside_head_exact": m.get("points_inside_head_exact")}
+
+    guides, render = row(metrics), row(metrics["render_hair"])
+    truth = guides["truth_density_cv_2mm"]
+    closer = (None if None in (truth, guides["density_cv_2mm"], render["density_cv_2mm"]) else
+              abs(render["density_cv_2mm"] - truth) < abs(guides["density_cv_2mm"] - truth))
+    return {"guides": guides, "render_hair": render,
+            "f1_drop": guides["f1_signed_3mm_30deg"] - render["f1_signed_3mm_30deg"],
+            "f1_target_met": render["f1_signed_3mm_30deg"] >= guides["f1_signed_3mm_30deg"] - 0.03,
+            "density_closer_to_truth": closer}
+
+
 def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out: pathlib.Path,
              report: bool, log, seed_inputs: dict | None = None, graph: pathlib.Path = SEED_GRAPH,
-             overrides: dict | None = None) -> dict:
+             overrides: dict | None = None, render_hair: bool = False) -> dict:
     from hairgraph.nodes.capture import load_capture
     from hairgraph.nodes.eval import report_files, strand_metrics
+    from hairgraph.nodes.voxels import inside_mesh
 
     head_params, groom_params = CASES[name]
     case_dir = out / name
@@ -80,14 +109,22 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
     t1 = time.perf_counter()
     recon = hairgraph.execute(graph, overrides=overrides, inputs={**(seed_inputs or {}), "capture": str(case_dir / "capture"),
                                                      "strands": strands},
-                              out_dir=case_dir / "reconstruction", outputs=["strands", "groom"],
+                              out_dir=case_dir / "reconstruction",
+                              outputs=["strands", "groom"] + (["render_hair"] if render_hair else []),
                               inputs_from_text=True)  # --input values are text, as on the command line
     pred = recon.outputs["strands"]
     t2 = time.perf_counter()
     capture = load_capture(case_dir / "capture")
     details: dict = {}
     metrics = strand_metrics(pred, truth, head=capture.head, shell=capture.shell, details=details)
+    metrics["points_inside_head_exact"] = int(inside_mesh(capture.head, pred.points).sum())
     t3 = time.perf_counter()
+    if render_hair:
+        hair = recon.outputs["render_hair"]
+        metrics["render_hair"] = strand_metrics(hair, truth, head=capture.head, shell=capture.shell)
+        metrics["render_hair"]["points_inside_head_exact"] = int(inside_mesh(capture.head, hair.points).sum())
+        metrics["render_summary"] = render_summary(metrics)
+        log(f"{name}: render hair metrics {time.perf_counter() - t3:.0f} s")
     metrics["case"] = {"name": name, "head": head_params, "groom": groom_params, "strands": strands,
                        "graph": str(graph.relative_to(ROOT) if graph.is_relative_to(ROOT) else graph),
                        "seed_graph_inputs": dict(seed_inputs or {}), "overrides": dict(overrides or {}),
@@ -136,7 +173,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--input", action="append", default=[], metavar="NAME=VALUE",
                     help="an input of the graph, e.g. on_exit=pass or max_length=400 (repeatable)")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=JSON",
-                    help="a node parameter of the graph, e.g. grow.alpha_min=-1 (repeatable)")
+                    help="a node parameter of the graph, e.g. grow.alpha_min=-1 or render_hair.clump=0.3 (repeatable)")
+    ap.add_argument("--render-hair", action="store_true",
+                    help="also measure the graph's render_hair output (graphs/reconstruct.json's strands.interpolate; "
+                         "--input render_strands=N sets its count) against the truth, beside the guides (the strands "
+                         "output): a second table, a guides/render summary, per case the JSON's render_hair and "
+                         "render_summary keys")
     args = ap.parse_args(argv)
     seed_inputs = parse_assignments(args.input, "--input")
     overrides = parse_assignments(args.set, "--set", parse=True)
@@ -160,7 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         results[name] = run_case(name, strands=args.strands, width=width, height=height, seed=args.seed,
                                  out=out, report=args.report, log=lambda m: print(m, file=sys.stderr),
-                                 seed_inputs=seed_inputs, graph=graph, overrides=overrides)
+                                 seed_inputs=seed_inputs, graph=graph, overrides=overrides,
+                                 render_hair=args.render_hair)
         print(f"\n## {name} (done)\n{metrics_table(results[name])}", file=sys.stderr, flush=True)
         if args.json:  # after every case, so a long suite leaves what it finished
             pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -170,8 +213,24 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nAccuracy of {shown}{given}, {args.strands} strands per case, photographs {width} x {height}, "
           f"1 mm segments (F1 signed / unsigned; consistency at 3 mm / 30 deg)\n")
     print(suite_table(results))
+    if args.render_hair:
+        print("\nRender hair (the graph's render_hair output) against the same truth\n")
+        print(suite_table({name: m["render_hair"] for name, m in results.items()}))
+        print("\n| case | guides / render strands | F1 signed 3mm/30° guides / render (drop; target <= 0.03) "
+              "| density CV 2mm guides / render / truth (render closer) | points inside the head (exact) guides / render |")
+        print("|---|---|---|---|---|")
+        for name, m in results.items():
+            r = m["render_summary"]
+            g, h = r["guides"], r["render_hair"]
+            print(f"| {name} | {g['strands']} / {h['strands']} | {g['f1_signed_3mm_30deg']:.3f} / "
+                  f"{h['f1_signed_3mm_30deg']:.3f} ({r['f1_drop']:+.3f}, {'met' if r['f1_target_met'] else 'MISSED'}) | "
+                  f"{g['density_cv_2mm']:.3f} / {h['density_cv_2mm']:.3f} / {g['truth_density_cv_2mm']:.3f} "
+                  f"({'yes' if r['density_closer_to_truth'] else 'NO'}) | "
+                  f"{g['points_inside_head_exact']} / {h['points_inside_head_exact']} |")
     for name, m in results.items():
         print(f"\n## {name}\n{metrics_table(m)}")
+        if args.render_hair:
+            print(f"\n## {name}: render hair\n{metrics_table(m['render_hair'])}")
     return 0
 
 

@@ -14,7 +14,7 @@ inside the head.
 ``--accuracy CASE`` instead measures the render hair against the truth on one case of the
 accuracy suite already run (``benchmarks/accuracy.py --out DIR``: its capture, truth and
 reconstruction are read from DIR/CASE, nothing is reconstructed): the reconstruction's strands
-are the guides, ``--render`` follicles packed on the capture's scalp region the roots, the
+(its ``/Groom/Guides`` where the graph made render hair) are the guides, ``--render`` follicles packed on the capture's scalp region the roots, the
 hair region (``voxels.hair_region``) the volume; ``strand_metrics`` of guides and render hair
 against the truth: F1 signed at 3 mm / 30 deg and density std / mean per 2 mm voxel.
 
@@ -89,7 +89,11 @@ def accuracy(case_dir, render: int, **params) -> dict:
 
     capture = load_capture(case_dir / "capture")
     truth = read_strands(case_dir / "capture" / "truth" / "groom.usda")
-    guides = read_strands(case_dir / "reconstruction" / "groom.usda")
+    groom = case_dir / "reconstruction" / "groom.usda"
+    if (case_dir / "reconstruction" / "layers" / "guides.usdc").is_file():  # a graph with render hair: its guides
+        guides = read_strands(groom, purposes=("guide",), prim_path="/Groom/Guides")
+    else:
+        guides = read_strands(groom)
     scalp = scalp_region(capture.head, Polyline3D(np.asarray(capture.scalp_boundary, np.float64), closed=True))
     grid = hair_region(capture.head, capture.shell, scalp)
     follicles = hcp_follicles(scalp, None, render)

@@ -1,12 +1,16 @@
 """Benchmark: writing (and reading back, and validating) a large groom as USD layers.
 
     python benchmarks/bench_usd.py [--strands 100000] [--points 100] [--repeat 5] [--no-groom]
+                                   [--guides 23000]
 
 Prints medians over the repeats. Target (issue 7): writing 100,000 strands x 100 points in
 under 5 s. The "full groom" row writes what the export writes in the graphs: strands with
 colour grown from the scalp of the synthetic head, the head and the follicles (and, where the
 exporter makes them, the head's UVs, each root's binding to the scalp and the looks layer:
 issue 15's target is 150,000 strands x 100 points with colour and binding in under 8 s).
+The "+ guides" row adds what graphs/reconstruct.json's export writes beside render hair:
+``--guides`` guide curves (``/Groom/Guides``, bound to the scalp too; 0 skips the row) and
+per render strand its 4 guides and weights (``primvars:guideIds``, ``guideWeights``).
 """
 
 from __future__ import annotations
@@ -79,7 +83,9 @@ def main() -> None:
     ap.add_argument("--strands", type=int, default=100_000)
     ap.add_argument("--points", type=int, default=100)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--no-groom", action="store_true", help="skip the full-groom row (head, follicles, binding)")
+    ap.add_argument("--no-groom", action="store_true", help="skip the full-groom rows (head, follicles, binding)")
+    ap.add_argument("--guides", type=int, default=23_000,
+                    help="guide curves of the '+ guides' row (render hair's guides, ids and weights; 0: no row)")
     args = ap.parse_args()
     strands = make_strands(args.strands, args.points)
     print(f"{args.strands} strands x {args.points} points ({len(strands.points):,} points), "
@@ -95,6 +101,17 @@ def main() -> None:
         size = sum(len(b) for b in full.values()) / 2**20
         print(f"  groom_layers full groom              {t_full:7.3f} s   cpu {CPU_TIMES[-1]:6.3f} s   ({size:.0f} MiB, "
               f"{len(full)} files, head {len(g_head.faces)} faces)")
+        if args.guides:
+            guides, _, g_follicles = make_groom(args.guides, args.points, seed=1)
+            rng = np.random.default_rng(2)
+            ids = rng.integers(0, args.guides, size=(args.strands, 4)).astype(np.int32)
+            weights = rng.random((args.strands, 4)).astype(np.float32)
+            weights /= weights.sum(axis=1, keepdims=True)
+            t_g, full = median_time(lambda: groom_layers(g_strands, head=g_head, follicles=g_follicles, guides=guides,
+                                                         guide_ids=ids, guide_weights=weights), args.repeat)
+            size = sum(len(b) for b in full.values()) / 2**20
+            print(f"  full groom + {args.guides} guides, ids, weights {t_g:7.3f} s   cpu {CPU_TIMES[-1]:6.3f} s   "
+                  f"({size:.0f} MiB, {len(full)} files)")
     with tempfile.TemporaryDirectory() as tmp:
         root = pathlib.Path(tmp)
         for name, blob in layers.items():

@@ -19,8 +19,9 @@ _HEADING_ARC = 20.0  # mm: a guide's heading (for the parting test) is the direc
 
 class InterpolateOutputs(NamedTuple):
     strands: Strands
-    guide_ids: np.ndarray
-    guide_weights: np.ndarray
+    guide_ids: np.ndarray | None
+    guide_weights: np.ndarray | None
+    guides: Strands | None = None
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
@@ -43,8 +44,8 @@ def resample_fractions(points: np.ndarray, counts: np.ndarray, samples: int,
         Points per strand (each at least 1).
     samples : int
         Samples per strand, at arc-length fractions j / (samples - 1), j = 0 .. samples - 1.
-    widths : (P,) array, optional
-        A value per point, resampled the same way.
+    widths : (P,) or (P, C) array, optional
+        A value (or C values, e.g. a colour) per point, resampled the same way.
 
     Returns
     -------
@@ -53,7 +54,7 @@ def resample_fractions(points: np.ndarray, counts: np.ndarray, samples: int,
         point, or of zero length, repeats its root).
     length : (G,) float64
         Each strand's arc length, mm.
-    widths : (G, samples) float32 or None
+    widths : (G, samples) or (G, samples, C) float32 or None
         The resampled ``widths``.
     """
     pts = np.asarray(points, np.float64)
@@ -77,7 +78,10 @@ def resample_fractions(points: np.ndarray, counts: np.ndarray, samples: int,
     w = None
     if widths is not None:
         wv = np.asarray(widths, np.float32)
-        w = (wv[i0] + t.astype(np.float32) * (wv[i1] - wv[i0])).astype(np.float32)
+        tf = t.astype(np.float32)
+        if wv.ndim == 2:
+            tf = tf[..., None]
+        w = (wv[i0] + tf * (wv[i1] - wv[i0])).astype(np.float32)
     return table, length, w
 
 
@@ -286,10 +290,10 @@ def _scalp_region_of(head: Mesh, feet: np.ndarray) -> SurfaceRegion:
     return SurfaceRegion(mesh=head, faces=np.isfinite(d))
 
 
-@node("strands.interpolate", version=1)
+@node("strands.interpolate", version=2)
 def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
                 region: SurfaceRegion | None = None, grid: VoxelGrid | None = None, *,
-                count: Annotated[int | None, Range(1, 5_000_000)] = None,
+                count: Annotated[int | None, Range(0, 5_000_000)] = None,
                 points: Annotated[int, Range(2, 2000)] = 64,
                 neighbours: Annotated[int, Range(1, 16)] = 4,
                 split_angle: Annotated[float, Range(0.0, 180.0)] = 90.0,
@@ -323,7 +327,9 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
         with) is moved into its nearest boundary voxel. None: no volume constraint.
     count : int | None
         New strands. With ``follicles``: None takes all of them, fewer takes an even subset;
-        without: the number of roots packed on the region (None: 100,000).
+        without: the number of roots packed on the region (None: 100,000). 0: no render hair
+        (``strands`` is then ``guides`` itself, and ``guides``, ``guide_ids`` and
+        ``guide_weights`` are None), so that one graph input can turn the render hair off.
     points : int
         Points per new strand, at even arc-length fractions (the guides are resampled to the
         same fractions before the blend).
@@ -353,12 +359,16 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
     -------
     InterpolateOutputs
         ``strands``: the render hair, ``points`` points each, root first; ``follicle_ids``
-        the roots' follicle ids, ``layers`` the nearest guide's, ``widths`` (per point) and
-        ``colors`` (per strand) blended from the guides' with the weights (None where the
-        guides have none). ``guide_ids`` (S, k) int32: per strand the indices of its guides
+        the roots' follicle ids, ``layers`` the nearest guide's, ``widths`` (per point),
+        ``colors`` (per strand) and ``point_colors`` (per point, root to tip, at the same
+        arc-length fractions; ``colors`` then their mean per strand) blended from the guides'
+        with the weights (None where the guides have none). ``guide_ids`` (S, k) int32: per strand the indices of its guides
         in ``guides`` (nearest first; -1 for a neighbour left out), ``guide_weights``
         (S, k) float32 their weights (each row sums to 1; 0 for -1), the blend that made
-        each strand's shape before clumping, jitter and the head and volume constraints.
+        each strand's shape before clumping, jitter and the head and volume constraints;
+        ``guides`` the guides, unchanged, for ``usd.export_groom``'s ``guides`` input. With
+        ``count`` 0: ``strands`` is the guides, the other three None (the export then writes
+        the guides as ``/Groom/Strands`` and no ``/Groom/Guides``, as without this node).
 
     Notes
     -----
@@ -402,6 +412,9 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
     gpts = np.asarray(guides.points)
     if not np.all(np.isfinite(gpts)):
         raise NodeError("guide points are not all finite", input="guides")
+    if count == 0:  # no render hair: the guides are the strands
+        ctx.log.info("interpolate: count 0, no render hair: the %d guides pass through", len(gcounts))
+        return InterpolateOutputs(guides, None, None, None)
     if grid is not None and not np.any(np.asarray(grid.labels) & VOXEL_HAIR):
         raise NodeError("the hair volume has no hair voxels", input="grid")
 
@@ -503,6 +516,14 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
         for kk in range(ids.shape[1]):
             widths += weights[:, kk, None] * gwidths[np.maximum(ids[:, kk], 0)]
         widths = widths.reshape(-1)
+    point_colors = None
+    gpc = getattr(guides, "point_colors", None)  # per-point colour (root to tip), where the guides have it
+    if gpc is not None:
+        _, _, gcol = resample_fractions(gpts, gcounts, points, np.asarray(gpc, np.float32).reshape(-1, 3))
+        point_colors = np.zeros((s_count, points, 3), np.float32)
+        for kk in range(ids.shape[1]):
+            point_colors += weights[:, kk, None, None] * gcol[np.maximum(ids[:, kk], 0)]
+        point_colors = point_colors.reshape(-1, 3)
     colors = None
     if guides.colors is not None:
         gc = np.asarray(guides.colors, np.float32)
@@ -510,7 +531,9 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
     layers = np.asarray(guides.layers, np.int32)[nearest]
     strands = Strands(points=pushed.astype(np.float32), counts=np.full(s_count, points, np.int32),
                       follicle_ids=fids, layers=layers, widths=widths, colors=colors)
+    if point_colors is not None:
+        strands = strands.with_point_colors(point_colors)  # colors: their mean per strand
     ctx.progress(4, 4, "done")
     ctx.log.info("interpolate: %d render strands of %d points from %d guides (k = %d)", s_count, points,
                  len(gcounts), ids.shape[1])
-    return InterpolateOutputs(strands, ids, weights)
+    return InterpolateOutputs(strands, ids, weights, guides)

@@ -123,9 +123,24 @@ def _define_binding(curves, binding: ScalpBinding) -> None:
     curves.GetPrim().CreateRelationship(SURFACE_REL, custom=True).SetTargets([Sdf.Path(binding.skin)])
 
 
+def _define_guide_blend(curves, ids: np.ndarray, weights: np.ndarray | None) -> None:
+    """Per curve the guides it was blended from (contracts.md): ``primvars:guideIds`` (int,
+    indices of ``/Groom/Guides``' curves, -1 for none) and ``primvars:guideWeights`` (float),
+    uniform with elementSize k."""
+    from pxr import Sdf, UsdGeom
+    primvars = UsdGeom.PrimvarsAPI(curves.GetPrim())
+    k = int(ids.shape[1])
+    pv = primvars.CreatePrimvar("guideIds", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.uniform, k)
+    pv.Set(_ints(ids))
+    if weights is not None:
+        pv = primvars.CreatePrimvar("guideWeights", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.uniform, k)
+        pv.Set(_floats(weights))
+
+
 def _define_curves(stage, path: str, strands: Strands, *, scale: float, curve_type: str, basis: str,
                    wrap: str, resample_to: int | None, root_width: float, tip_width: float,
-                   purpose: str | None = None, binding: ScalpBinding | None = None):
+                   purpose: str | None = None, binding: ScalpBinding | None = None,
+                   blend: tuple[np.ndarray, np.ndarray | None] | None = None):
     from pxr import Sdf, UsdGeom
     points, counts, widths, colours = _curve_geometry(strands, resample_to, root_width, tip_width)
     p32 = (points * scale).astype(np.float32) if scale != 1.0 else np.asarray(points, np.float32)
@@ -153,6 +168,8 @@ def _define_curves(stage, path: str, strands: Strands, *, scale: float, curve_ty
         curves.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform).Set(_vec3f(strands.colors))
     if binding is not None:
         _define_binding(curves, binding)
+    if blend is not None:
+        _define_guide_blend(curves, *blend)
     return curves
 
 
@@ -198,7 +215,8 @@ def groom_layers(strands: Strands, *, head: Mesh | None = None, follicles: Folli
                  guides: Strands | None = None, name: str = "groom", meters_per_unit: float = 1.0,
                  curve_type: str = "linear", basis: str = "catmullRom", wrap: str = "auto",
                  resample_to: int | None = None, root_width: float = 0.08, tip_width: float = 0.02,
-                 follicle_width: float = 0.2, looks: bool = True, bind: bool = True) -> dict[str, bytes]:
+                 follicle_width: float = 0.2, looks: bool = True, bind: bool = True,
+                 guide_ids: np.ndarray | None = None, guide_weights: np.ndarray | None = None) -> dict[str, bytes]:
     """The groom as USD layers: relative path -> file bytes (contracts.md layout).
 
     Parameters
@@ -239,6 +257,10 @@ def groom_layers(strands: Strands, *, head: Mesh | None = None, follicles: Folli
         every strand's and guide's root to its closest point on it (``primvars:skinprim``,
         ``skinprimuv``, ``surface_uv_coordinate`` and the ``hairgraph:surface``
         relationship).
+    guide_ids, guide_weights : (S, k) arrays, optional
+        Per strand the guides it was blended from (indices of ``guides``' curves, -1 for
+        none) and their weights (``strands.interpolate``): ``primvars:guideIds`` and
+        ``primvars:guideWeights`` on ``/Groom/Strands``, uniform, elementSize k.
 
     Returns
     -------
@@ -269,6 +291,16 @@ def groom_layers(strands: Strands, *, head: Mesh | None = None, follicles: Folli
         raise ValueError(f"name {name!r} must be a plain file name")
     if len(strands) and int(np.min(strands.counts)) < 2:
         raise ValueError("every strand needs at least 2 points")
+    blend = None
+    if guide_ids is not None:
+        guide_ids = np.asarray(guide_ids)
+        if guide_ids.ndim != 2 or len(guide_ids) != len(strands) or (
+                guide_weights is not None and np.shape(guide_weights) != guide_ids.shape):
+            raise ValueError(f"guide_ids {guide_ids.shape} / guide_weights {np.shape(guide_weights)} must be "
+                             f"({len(strands)}, k), a row per strand")
+        blend = (guide_ids, None if guide_weights is None else np.asarray(guide_weights))
+    elif guide_weights is not None:
+        raise ValueError("guide_weights needs guide_ids")
     if wrap == "auto":
         wrap = "pinned" if curve_type == "cubic" else "nonperiodic"
     scale = _MM / meters_per_unit
@@ -297,7 +329,7 @@ def groom_layers(strands: Strands, *, head: Mesh | None = None, follicles: Folli
             written.append(rel)
 
         sublayer("layers/strands.usdc", lambda st: _define_curves(
-            st, "/Groom/Strands", strands, binding=(bindings or {}).get("strands"), **curve_args))
+            st, "/Groom/Strands", strands, binding=(bindings or {}).get("strands"), blend=blend, **curve_args))
         if guides is not None:
             sublayer("layers/guides.usdc", lambda st: _define_curves(
                 st, "/Groom/Guides", guides, purpose="guide", binding=(bindings or {}).get("guides"), **curve_args))

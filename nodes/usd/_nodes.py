@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
+import numpy as np
+
 from hairgraph import Context, File, Files, NodeError, Range, node
 
 from ..types import Follicles, Mesh, Strands
@@ -29,9 +31,10 @@ def _groom_files(params: dict, inputs: dict) -> list[str]:
     return [f"{folder}/{n}" for n in names] if folder else names
 
 
-@node("usd.export_groom", version=4, files=_groom_files, threadsafe=False)  # USD stage writing
+@node("usd.export_groom", version=5, files=_groom_files, threadsafe=False)  # USD stage writing
 def export_groom(strands: Strands, head: Mesh | None = None, follicles: Follicles | None = None,
-                 guides: Strands | None = None, *, name: str = "groom", folder: str = "",
+                 guides: Strands | None = None, guide_ids: np.ndarray | None = None,
+                 guide_weights: np.ndarray | None = None, *, name: str = "groom", folder: str = "",
                  units: Literal["m", "cm", "mm"] = "m",
                  curve_type: Literal["linear", "cubic"] = "linear",
                  basis: Literal["catmullRom", "bspline"] = "catmullRom",
@@ -53,6 +56,13 @@ def export_groom(strands: Strands, head: Mesh | None = None, follicles: Follicle
         Optional roots, ``layers/follicles.usdc`` at ``/Groom/Follicles`` (UsdGeomPoints).
     guides : Strands
         Optional guide curves, ``layers/guides.usdc`` at ``/Groom/Guides`` (purpose guide).
+    guide_ids : ndarray
+        Optional (S, k) int: per strand the indices of the guides it was made from (curves of
+        ``guides``, -1 for none; ``strands.interpolate``'s ``guide_ids``), written on
+        ``/Groom/Strands`` as ``primvars:guideIds`` (uniform, elementSize k).
+    guide_weights : ndarray
+        Optional (S, k) float: their weights (``strands.interpolate``'s ``guide_weights``),
+        ``primvars:guideWeights`` (uniform, elementSize k). Needs ``guide_ids``.
     name : str
         Root layer name: ``<name>.usda``.
     folder : str
@@ -108,12 +118,23 @@ def export_groom(strands: Strands, head: Mesh | None = None, follicles: Follicle
                         f"is <name>.usda", input="name")
     if len(strands) and int(strands.counts.min()) < 2:
         raise NodeError("every strand needs at least 2 points", input="strands")
+    if guide_weights is not None and guide_ids is None:
+        raise NodeError("guide_weights needs guide_ids", input="guide_weights")
+    for port, arr in (("guide_ids", guide_ids), ("guide_weights", guide_weights)):
+        if arr is not None and (arr.ndim != 2 or len(arr) != len(strands)):
+            raise NodeError(f"{port} has shape {arr.shape}: expected ({len(strands)}, k), a row per strand",
+                            input=port)
+    if guide_ids is not None and guide_weights is not None and guide_weights.shape != guide_ids.shape:
+        raise NodeError(f"guide_weights has shape {guide_weights.shape}, guide_ids {guide_ids.shape}",
+                        input="guide_weights")
+    if guide_ids is not None and len(guide_ids) and guides is not None and int(guide_ids.max()) >= len(guides):
+        raise NodeError(f"guide_ids names guide {int(guide_ids.max())} of {len(guides)}", input="guide_ids")
     ctx.log.info("writing %d strands, %d points", len(strands), len(strands.points))
     layers = groom_layers(strands, head=head, follicles=follicles, guides=guides, name=name,
                           meters_per_unit=UNITS_METERS[units], curve_type=curve_type, basis=basis,
                           wrap=wrap, resample_to=resample_to or None, root_width=root_width,
                           tip_width=tip_width, follicle_width=follicle_width, looks=looks,
-                          bind=bind)
+                          bind=bind, guide_ids=guide_ids, guide_weights=guide_weights)
     try:
         return Files.from_mapping(layers).under(folder.strip("/"))
     except Exception as exc:  # HairgraphError from the path check: absolute, '..'

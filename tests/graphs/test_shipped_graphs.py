@@ -51,8 +51,9 @@ def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
     assert list(rec["inputs"])[0] == "capture"
     assert set(seed["inputs"]) <= set(rec["inputs"])  # every seed input works on reconstruct too
     # the same outputs; the strands come from clear_head, the last step (after resampling, so
-    # that no exported point lies inside the head)
-    assert rec["outputs"] == {**seed["outputs"], "strands": "clear"} and seed["outputs"]["strands"] == "resample"
+    # that no exported point lies inside the head); the render hair beside them
+    assert rec["outputs"] == {**seed["outputs"], "strands": "clear", "render_hair": "render_hair.strands"}
+    assert seed["outputs"]["strands"] == "resample"
     changed = {"grow", "resample", "export"}  # growth rules; resample reads the waved strands, export the cleared
     for nid, node in seed["nodes"].items():
         if nid not in changed:
@@ -63,9 +64,47 @@ def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
     assert rec["nodes"]["clear"]["type"] == "strands.clear_head"
     assert rec["nodes"]["resample"]["inputs"] == {"strands": "wave"}
     assert rec["nodes"]["clear"]["inputs"]["strands"] == "resample"
-    assert rec["nodes"]["export"]["inputs"]["strands"] == "clear"
+    assert rec["nodes"]["export"]["inputs"]["strands"] == "render_hair.strands"
     grow = rec["nodes"]["grow"]["params"]
     assert rec["inputs"]["on_exit"]["default"] != "stop" and grow["inset"] == "$inputs.inset"
+
+
+def test_reconstruct_render_hair_from_the_guides():
+    """The cleared reconstruction is the guides; strands.interpolate makes the render hair on
+    the scalp region inside the hair volume (render_strands, 0 = none); the export writes the
+    render hair as /Groom/Strands and the guides, with each strand's guides and weights."""
+    rec = json.loads((GRAPHS / "reconstruct.json").read_text())
+    seed = json.loads((GRAPHS / "seed.json").read_text())
+    order = list(rec["nodes"])
+    assert order.index("clear") < order.index("render_hair") < order.index("export")
+    node = rec["nodes"]["render_hair"]
+    assert node["type"] == "strands.interpolate"
+    assert node["inputs"] == {"guides": "clear", "head": "load.head", "region": "scalp", "grid": "region"}
+    assert node["params"]["count"] == "$inputs.render_strands"
+    assert rec["inputs"]["render_strands"]["type"] == "integer"
+    assert rec["inputs"]["render_strands"]["default"] == 100_000
+    assert rec["nodes"]["export"]["inputs"] == {
+        "strands": "render_hair.strands", "guides": "render_hair.guides", "guide_ids": "render_hair.guide_ids",
+        "guide_weights": "render_hair.guide_weights", "head": "load.head", "follicles": "layers"}
+    # the guides stay the "strands" output (comparable with seed.json's), the render hair beside
+    assert rec["outputs"]["strands"] == "clear" and rec["outputs"]["render_hair"] == "render_hair.strands"
+    # the seed pipeline has no render hair
+    assert "render_strands" not in seed["inputs"]
+    assert all(n["type"] != "strands.interpolate" for n in seed["nodes"].values())
+    graph = hairgraph.load_graph(GRAPHS / "reconstruct.json")
+    graph.validate()
+
+
+def test_demo_evaluates_guides_and_render_hair():
+    """demo.json's metrics are the guides' (comparable with seed.json's and past numbers);
+    render_metrics the render hair's against the same truth."""
+    demo = json.loads((GRAPHS / "demo.json").read_text())
+    nodes = demo["nodes"]
+    assert nodes["eval"]["inputs"]["pred"] == "clear"
+    assert demo["outputs"]["metrics"] == "eval.metrics"
+    ev = nodes[demo["outputs"]["render_metrics"].split(".")[0]]
+    assert ev["type"] == "eval.strands" and ev["inputs"]["pred"] == "render_hair.strands"
+    assert ev["inputs"]["truth"] == nodes["eval"]["inputs"]["truth"]
 
 
 def test_gabor_variant_differs_from_seed_only_in_the_2d_observations():
@@ -85,15 +124,19 @@ def test_demo_end_to_end_at_reduced_size(tmp_path):
     from pxr import Usd, UsdGeom
 
     out = tmp_path / "out"
-    result = hairgraph.execute(
-        GRAPHS / "demo.json",
-        inputs={"strands": 1500, "follicles": 1500, "width": 648, "height": 486},
-        out_dir=out, cache=tmp_path / "cache", jobs=2)
+    inputs = {"strands": 1500, "follicles": 1500, "width": 648, "height": 486, "render_strands": 6000}
+    result = hairgraph.execute(GRAPHS / "demo.json", inputs=inputs, out_dir=out, cache=tmp_path / "cache", jobs=2)
     result.raise_for_error()
     stage = Usd.Stage.Open(str(out / "groom.usda"))
     curves = UsdGeom.BasisCurves(stage.GetPrimAtPath("/Groom/Strands"))
     counts = curves.GetCurveVertexCountsAttr().Get()
-    assert len(counts) > 1000
+    assert len(counts) == 6000  # the render hair
+    guides = UsdGeom.BasisCurves(stage.GetPrimAtPath("/Groom/Guides"))
+    assert guides.GetPurposeAttr().Get() == UsdGeom.Tokens.guide
+    assert len(guides.GetCurveVertexCountsAttr().Get()) > 1000
+    assert UsdGeom.PrimvarsAPI(curves.GetPrim()).GetPrimvar("guideIds").GetElementSize() == 4
+    assert result.outputs["render_metrics"]["pred"]["strands"] == 6000
+    assert result.outputs["metrics"]["pred"]["strands"] == len(guides.GetCurveVertexCountsAttr().Get())
     assert UsdGeom.GetStageUpAxis(stage) == "Y"
     assert (out / "contact_sheet.png").stat().st_size > 10_000
     assert (out / "report" / "index.html").is_file()
@@ -105,8 +148,17 @@ def test_demo_end_to_end_at_reduced_size(tmp_path):
     # a second run is served from the cache and writes the same files
     again = hairgraph.execute(
         GRAPHS / "demo.json",
-        inputs={"strands": 1500, "follicles": 1500, "width": 648, "height": 486},
+        inputs=inputs,
         out_dir=tmp_path / "out2", cache=tmp_path / "cache", jobs=2)
     again.raise_for_error()
     assert all(n["cache_hit"] for n in again.report["nodes"].values() if "cache_hit" in n)
     assert (tmp_path / "out2" / "groom.usda").read_bytes() == (out / "groom.usda").read_bytes()
+    # render_strands 0: no render hair, the guides are /Groom/Strands (only the nodes after clear run)
+    none = hairgraph.execute(GRAPHS / "demo.json", inputs={**inputs, "render_strands": 0},
+                             out_dir=tmp_path / "out3", cache=tmp_path / "cache", jobs=2)
+    none.raise_for_error()
+    stage = Usd.Stage.Open(str(tmp_path / "out3" / "groom.usda"))
+    assert not stage.GetPrimAtPath("/Groom/Guides").IsValid()
+    strands = UsdGeom.BasisCurves(stage.GetPrimAtPath("/Groom/Strands"))
+    assert len(strands.GetCurveVertexCountsAttr().Get()) == len(guides.GetCurveVertexCountsAttr().Get())
+    assert none.report["nodes"]["grow"]["cache_hit"]

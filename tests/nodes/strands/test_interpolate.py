@@ -277,3 +277,33 @@ def test_bad_inputs_name_the_input(sphere, guides, render_follicles):
     with pytest.raises(NodeError) as e:
         interpolate(guides, sphere, render_follicles, grid=grid)
     assert e.value.input == "grid"
+
+
+def test_count_zero_passes_the_guides_through(sphere, guides, render_follicles):
+    """count 0: no render hair; the guides are the strands and the guide outputs None (the
+    export then writes the guides as /Groom/Strands and no /Groom/Guides)."""
+    for kw in ({"follicles": render_follicles}, {"region": SurfaceRegion(sphere, np.ones(len(sphere.faces), bool))}):
+        out = interpolate(guides, sphere, count=0, **kw)
+        assert out.strands is guides
+        assert out.guides is None and out.guide_ids is None and out.guide_weights is None
+    made = interpolate(guides, sphere, render_follicles, count=500, points=8)
+    assert made.guides is guides and len(made.strands) == 500
+
+
+def test_point_colours_are_blended_root_to_tip(sphere, guides, render_follicles):
+    """Guides with a colour per point (root to tip): the render hair gets per-point colour at
+    the same arc-length fractions, blended with the weights; ``colors`` their mean."""
+    if "point_colors" not in {f.name for f in __import__("dataclasses").fields(Strands)}:
+        pytest.skip("Strands has no point_colors here")
+    frac = np.tile(np.linspace(0.0, 1.0, int(guides.counts[0])), len(guides)).astype(np.float32)
+    root, tip = np.array([0.05, 0.03, 0.02], np.float32), np.array([0.6, 0.5, 0.3], np.float32)
+    coloured = guides.with_point_colors(root + frac[:, None] * (tip - root))
+    out = interpolate(coloured, sphere, render_follicles, count=500, points=11).strands
+    pc = out.point_colors.reshape(500, 11, 3)
+    np.testing.assert_allclose(pc[:, 0], np.broadcast_to(root, (500, 3)), atol=1e-5)
+    np.testing.assert_allclose(pc[:, -1], np.broadcast_to(tip, (500, 3)), atol=1e-5)
+    np.testing.assert_allclose(pc[:, 5], np.broadcast_to((root + tip) / 2, (500, 3)), atol=1e-3)
+    np.testing.assert_allclose(out.colors, pc.mean(axis=1), atol=1e-5)
+    plain = interpolate(guides, sphere, render_follicles, count=500, points=11).strands
+    assert plain.point_colors is None
+    np.testing.assert_array_equal(plain.points, out.points)

@@ -243,3 +243,35 @@ def test_every_extent_is_exactly_what_usdgeom_computes(tmp_path, units, curve_ty
         computed = np.asarray(UsdGeom.Boundable.ComputeExtentFromPlugins(b, Usd.TimeCode.Default()), np.float32)
         assert authored.dtype == np.float32 and authored.shape == (2, 3)
         np.testing.assert_array_equal(authored.view(np.uint32), computed.view(np.uint32), err_msg=str(prim.GetPath()))
+
+
+def test_render_hair_carries_its_guides_and_weights(tmp_path):
+    """guide_ids / guide_weights (strands.interpolate's) on /Groom/Strands: uniform primvars of
+    elementSize k, indices of /Groom/Guides' curves; validated; none without them."""
+    strands, guides = make_strands(40), make_strands(6, seed=3)
+    rng = np.random.default_rng(0)
+    ids = rng.integers(0, len(guides), size=(len(strands), 3)).astype(np.int32)
+    ids[::7, 2] = -1
+    weights = rng.random((len(strands), 3)).astype(np.float32)
+    weights[ids < 0] = 0.0
+    weights /= weights.sum(axis=1, keepdims=True)
+    files = export_groom(strands, guides=guides, guide_ids=ids, guide_weights=weights)
+    validate(files)
+    stage = Usd.Stage.Open(str(write(files, tmp_path) / "groom.usda"))
+    pv = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Groom/Strands"))
+    for name, expected in (("guideIds", ids), ("guideWeights", weights)):
+        p = pv.GetPrimvar(name)
+        assert p.GetInterpolation() == UsdGeom.Tokens.uniform and p.GetElementSize() == 3
+        np.testing.assert_array_equal(np.asarray(p.Get()).reshape(-1, 3), expected)
+    assert not UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Groom/Guides")).HasPrimvar("guideIds")
+    plain = Usd.Stage.Open(str(write(export_groom(strands, guides=guides), tmp_path / "plain") / "groom.usda"))
+    assert not UsdGeom.PrimvarsAPI(plain.GetPrimAtPath("/Groom/Strands")).HasPrimvar("guideIds")
+    with pytest.raises(NodeError) as e:
+        export_groom(strands, guides=guides, guide_ids=ids[:-1])
+    assert e.value.input == "guide_ids"
+    with pytest.raises(NodeError) as e:
+        export_groom(strands, guides=guides, guide_weights=weights)
+    assert e.value.input == "guide_weights"
+    with pytest.raises(NodeError) as e:
+        export_groom(strands, guides=guides, guide_ids=ids + len(guides))
+    assert e.value.input == "guide_ids"
