@@ -118,9 +118,15 @@ def prepare_strands(strands: Strands, settings: PhotoSettings) -> Strands:
         return s
     pts, new_counts, widths = resample_polylines(s.points, s.counts, segment_length=settings.segment_length,
                                                  values=None if s.widths is None else s.widths)
+    point_colors = None
+    if s.point_colors is not None:  # root-to-tip colour resampled with the points
+        pc = np.asarray(s.point_colors, np.float64)
+        point_colors = np.stack([resample_polylines(s.points, s.counts, segment_length=settings.segment_length,
+                                                    values=pc[:, c])[2] for c in range(3)], axis=1).astype(np.float32)
     return dataclasses.replace(s, points=np.ascontiguousarray(pts, np.float32),
                                counts=np.asarray(new_counts, np.int32),
-                               widths=None if widths is None else np.asarray(widths, np.float32))
+                               widths=None if widths is None else np.asarray(widths, np.float32),
+                               point_colors=point_colors)
 
 
 # --------------------------------------------------------------------------- small helpers

@@ -42,3 +42,17 @@ def test_per_strand_colours_count_at_every_point():
     assert colour_metrics(a, b)["all"]["mean_delta_e"] == pytest.approx(0.0, abs=1e-9)
     with pytest.raises(ValueError):
         colour_metrics(two(pts), b)
+
+
+def test_photo_metrics_groom_resamples_point_colours():
+    # eval.photos renders a finely sampled groom resampled: its root-to-tip colour with it
+    from hairgraph.nodes.eval import PhotoSettings
+    from hairgraph.nodes.eval._photos import prepare_strands
+
+    pts = np.c_[np.zeros(101), -0.1 * np.arange(101), np.zeros(101)]
+    t = np.linspace(0.0, 1.0, 101)
+    s = two(pts, point_colors=np.c_[t, 1 - t, 0.5 + 0 * t])
+    out = prepare_strands(s, PhotoSettings())
+    assert len(out.points) < len(s.points)
+    assert out.point_colors.shape == (len(out.points), 3)
+    np.testing.assert_allclose(out.point_colors[[0, -1]], [[0, 1, 0.5], [1, 0, 0.5]], atol=1e-6)

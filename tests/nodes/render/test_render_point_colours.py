@@ -91,3 +91,28 @@ def test_depth_maps_find_the_first_hair_and_the_head():
     assert behind_head[0, 2] > 20 and behind_head[0, 0] < 0
     # from -z the far point is in front of everything
     assert hair[1, 2] < 0 and behind_head[1, 2] < 0 and behind_head[1, 0] > 0
+
+
+def test_light_transmittance_through_a_sheet_of_hair():
+    from hairgraph.nodes.render import light_transmittance
+
+    # 81 parallel strands 0.5 mm apart at z = 0, lit from +z (world): what lies in front of
+    # the sheet sees the light, what lies 3 mm behind it is in its shadow; counting every
+    # second strand twice as wide gives about the same shadow
+    ys = np.arange(-20.0, 20.01, 0.5)
+    sheet = strands_of([np.linspace([-20.0, y, 0.0], [20.0, y, 0.0], 41) for y in ys])
+    probe = np.array([[0.0, 0.0, 5.0], [5.0, 3.0, 5.0], [0.0, 0.0, -3.0], [5.0, 3.0, -3.0]], np.float32)
+    kw = dict(lights=((0.0, 0.0, 1.0, 1.0),), light_space="world", shadow_density=1.0, width_mm=0.3)
+    t = light_transmittance(sheet, camera(), probe, **kw)
+    assert t.shape == (1, 4)
+    # behind it: exp(-density x coverage), the coverage the hair's area over the sheet's
+    # (0.3 mm tapering to half over 0.5 mm spacing: 0.45)
+    assert np.all(t[0, :2] > 0.99)
+    np.testing.assert_allclose(t[0, 2:], np.exp(-0.45), atol=0.03)
+    # counted from every second strand, twice as wide: lumpier per point, the same on average
+    rng = np.random.default_rng(0)
+    behind = np.c_[rng.uniform(-15, 15, (400, 2)), np.full(400, -3.0)].astype(np.float32)
+    full = light_transmittance(sheet, camera(), behind, **kw)[0]
+    half = light_transmittance(sheet, camera(), behind, every=2, **kw)[0]
+    assert abs(full.mean() - np.exp(-0.45)) < 0.05
+    assert abs(half.mean() - full.mean()) < 0.06
