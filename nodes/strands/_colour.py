@@ -28,9 +28,11 @@ the arc length, and the control points give every point its colour:
    to the skin) are dropped, and the rest's weighted mean is the colour.
 4. **Neighbours on the scalp**: each control colour is the weighted mean over the
    ``neighbours`` strands with roots nearest (a KD-tree) that saw that control interval,
-   so a strand nobody sees inherits from visible neighbours, and one strand's noise (or its
-   photograph's per-strand variation) averages out. Per point, the control colours are
-   interpolated linearly in arc length.
+   so one strand's noise (or its photograph's per-strand variation) averages out; a strand
+   that did not see it inherits from those neighbours robustly (the ones within 1.3 x of
+   their weighted median luminance: hidden hair's nearest seen neighbours are often at the
+   parting or the hair's edge, where pixels mix in skin or background). Per point, the
+   control colours are interpolated linearly in arc length.
 
 Photographs are sRGB-encoded (``Image.colorspace``): they are decoded to linear first; the
 colours written are linear RGB (``Strands.point_colors``, and ``colors`` their mean).
@@ -335,7 +337,21 @@ def recover_colours(capture: Capture, strands: Strands, head: Mesh | None = None
         _, nb = cKDTree(roots[have]).query(roots, k=kk)
         nb = have[np.asarray(nb).reshape(S, kk)]
         wj = weight[nb, j]
-        out[:, j] = np.einsum("sk,skc->sc", wj, colour[nb, j]) / np.maximum(wj.sum(axis=1), 1e-12)[:, None]
+        cj = colour[nb, j]  # (S, k, 3)
+        # a strand that saw the interval: the weighted mean over its neighbours (itself
+        # among them), which averages one strand's noise out
+        mean = np.einsum("sk,skc->sc", wj, cj) / np.maximum(wj.sum(axis=1), 1e-12)[:, None]
+        # one that did not inherits robustly: the neighbours within 1.3x of their weighted
+        # median luminance, so that a few whose pixels mixed in skin or background (seen at
+        # the parting or the hair's edge, where hidden hair's nearest seen neighbours often
+        # are) do not pull the rest
+        lum = cj @ np.array([0.2126, 0.7152, 0.0722])
+        o = np.argsort(lum, axis=1)
+        cw = np.cumsum(np.take_along_axis(wj, o, axis=1), axis=1)
+        med = lum[np.arange(S), o[np.arange(S), np.argmax(cw >= 0.5 * cw[:, -1:], axis=1)]][:, None]
+        wn = wj * ((lum <= 1.3 * med) & (lum >= med / 1.3))
+        robust = np.einsum("sk,skc->sc", wn, cj) / np.maximum(wn.sum(axis=1), 1e-12)[:, None]
+        out[:, j] = np.where(seen[:, j, None], mean, robust)
     # intervals no strand saw anywhere: the strand's nearest interval that has a colour
     missing = np.isnan(out[..., 0])
     if missing.any():
@@ -376,6 +392,8 @@ def colour_from_photos(capture: Capture, strands: Strands, head: Optional[Mesh] 
                        specular: tuple[float, float] = (0.3, 0.3),
                        exponents: tuple[float, float] = (80.0, 20.0),
                        shifts: tuple[float, float] = (-0.1, 0.12),
+                       hair_width: Annotated[float, Range(0.0, None, exclusive_min=True)] = 0.2,
+                       shadow_density: Annotated[float, Range(0.0, None)] = 1.0,
                        ctx: Context) -> Strands:
     """Give every strand a root-to-tip colour from the photographs.
 
@@ -413,6 +431,9 @@ def colour_from_photos(capture: Capture, strands: Strands, head: Optional[Mesh] 
         the interval); strands nobody sees inherit from them.
     specular, exponents, shifts : (float, float)
         The photographs' Kajiya-Kay highlights (``render.strands``' parameters).
+    hair_width, shadow_density : float
+        Hair width (mm) and optical density of the hair's shadows in the photographs
+        (``synthetic.capture``'s ``hair_width`` and ``shadow_density``).
 
     Returns
     -------
@@ -456,6 +477,7 @@ def colour_from_photos(capture: Capture, strands: Strands, head: Optional[Mesh] 
     result = recover_colours(capture, strands, mesh, spacing=spacing, controls=controls, lighting=lighting,
                              lights=lights, ambient=ambient, tolerance=tolerance, cell=cell, highlight=highlight,
                              neighbours=neighbours, specular=specular, exponents=exponents, shifts=shifts,
+                             hair_width=hair_width, shadow_density=shadow_density,
                              progress=lambda done, total, msg: ctx.progress(done, total, msg))
     ctx.log.info("colour_from_photos: %.1f%% of points seen (the rest inherit from neighbours); samples seen per "
                  "view: %s", 100.0 * float(np.mean(result.seen)) if len(result.seen) else 0.0,

@@ -28,7 +28,7 @@ def shot():
 @pytest.fixture(scope="module")
 def recovered(shot):
     _, truth, cap = shot
-    return recover_colours(cap, truth)
+    return recover_colours(cap, truth, hair_width=HAIR_WIDTH)
 
 
 def test_true_strands_colour_within_acceptance(shot, recovered):
@@ -52,7 +52,7 @@ def test_recovery_beats_the_best_single_colour(shot, recovered):
     assert m_flat["all"]["mean_delta_e"] > 7.0  # a pattern worth recovering
     # what the photographs show, clearly; the hidden hair (inherited from neighbours) less so
     assert m["visible"]["mean_delta_e"] < 0.75 * m_flat["visible"]["mean_delta_e"], (m, m_flat)
-    assert m["all"]["mean_delta_e"] < m_flat["all"]["mean_delta_e"], (m, m_flat)
+    assert m["all"]["mean_delta_e"] < 0.85 * m_flat["all"]["mean_delta_e"], (m, m_flat)
 
 
 def test_roots_darker_than_tips_and_streaks_redder(shot, recovered):
@@ -72,8 +72,8 @@ def test_roots_darker_than_tips_and_streaks_redder(shot, recovered):
 def test_dividing_the_light_out_matters(shot):
     # "keep" returns the shaded radiance (lit albedo and highlights), farther from the albedo
     _, truth, cap = shot
-    kept = recover_colours(cap, truth, lighting="keep")
-    divided = recover_colours(cap, truth)
+    kept = recover_colours(cap, truth, lighting="keep", hair_width=HAIR_WIDTH)
+    divided = recover_colours(cap, truth, hair_width=HAIR_WIDTH)
     mk = colour_metrics(kept.strands, truth, visible=kept.seen)["visible"]["mean_delta_e"]
     md = colour_metrics(divided.strands, truth, visible=divided.seen)["visible"]["mean_delta_e"]
     assert md < mk
@@ -84,30 +84,35 @@ def test_unseen_strands_inherit_from_neighbours(shot):
     # a colour, from the nearest strands (by root) that were seen
     _, truth, cap = shot
     top = dataclasses.replace(cap, views=tuple(v for v in cap.views if v.name == "top"))
-    r = recover_colours(top, truth)
+    r = recover_colours(top, truth, hair_width=HAIR_WIDTH)
     assert 0.02 < r.seen.mean() < 0.6
     pc = r.strands.point_colors
     assert np.all(np.isfinite(pc)) and np.all(pc >= 0)
     unseen = ~r.control_seen[:, 0]
     seen = r.control_seen[:, 0]
     assert unseen.any() and seen.any()
-    # an unseen root interval takes its colour from nearby seen ones: it is nearer the colour
-    # of the nearest seen strand (by root) than that of a seen strand drawn at random
-    from scipy.spatial import cKDTree
+    # the hidden strands' inherited colours are nearer their true colours than one colour for
+    # all of them (the seen strands' mean: what a fallback without neighbours would give)
+    from skimage.color import deltaE_ciede2000
 
-    roots = truth.points[truth.offsets[:-1]].astype(np.float64)
-    have = np.flatnonzero(seen)
-    _, nb = cKDTree(roots[have]).query(roots[unseen], k=1)
-    own = r.control[unseen, 0]
-    near = np.linalg.norm(own - r.control[have[nb], 0], axis=1)
-    rand = np.linalg.norm(own - r.control[np.random.default_rng(0).choice(have, len(own)), 0], axis=1)
-    assert np.median(near) < 0.6 * np.median(rand)
+    from hairgraph.nodes.eval import linear_to_lab
+
+    C = r.control.shape[1]
+    tc = truth.point_colors.reshape(len(truth), POINTS, 3)
+    part = np.minimum((np.arange(POINTS) / (POINTS - 1) * C).astype(int), C - 1)
+    for j in (0, C // 2):
+        hidden = ~r.control_seen[:, j]
+        true_j = tc[:, part == j].mean(axis=1)[hidden]
+        inherited = deltaE_ciede2000(linear_to_lab(r.control[hidden, j]), linear_to_lab(true_j)).mean()
+        one = r.control[r.control_seen[:, j], j].mean(axis=0)
+        flat = deltaE_ciede2000(linear_to_lab(np.broadcast_to(one, true_j.shape)), linear_to_lab(true_j)).mean()
+        assert inherited < flat, (j, inherited, flat)
 
 
 def test_node_returns_point_colours_and_their_means(shot):
     _, truth, cap = shot
     bare = dataclasses.replace(truth, colors=None, point_colors=None)
-    out = colour_from_photos(cap, bare, controls=4)
+    out = colour_from_photos(cap, bare, controls=4, hair_width=HAIR_WIDTH)
     assert out.point_colors.shape == (len(truth.points), 3) and out.point_colors.dtype == np.float32
     np.testing.assert_array_equal(out.points, truth.points)
     mean = out.point_colors.reshape(len(truth), POINTS, 3).mean(axis=1)
@@ -129,7 +134,7 @@ def test_reconstruction_colour_from_photos():
     graph["nodes"]["colour"] = {"type": "strands.colour_from_photos",
                                 "inputs": {"capture": "load.capture", "strands": "clear", "head": "load.head"}}
     for name in ("previews", "truth_previews", "photos", "sheet", "eval", "report", "export"):
-        graph["nodes"].pop(name)
+        graph["nodes"].pop(name, None)
     graph["outputs"] = {"coloured": "colour", "truth": "groom.strands"}
     out = hairgraph.execute(graph, inputs={"strands": COUNT, "follicles": COUNT, "width": WIDTH,
                                            "height": HEIGHT}).outputs
