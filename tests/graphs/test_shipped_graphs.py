@@ -133,10 +133,11 @@ def test_demo_end_to_end_at_reduced_size(tmp_path):
     assert len(counts) == 6000  # the render hair
     guides = UsdGeom.BasisCurves(stage.GetPrimAtPath("/Groom/Guides"))
     assert guides.GetPurposeAttr().Get() == UsdGeom.Tokens.guide
-    assert len(guides.GetCurveVertexCountsAttr().Get()) > 1000
+    n_guides = len(guides.GetCurveVertexCountsAttr().Get())
+    assert n_guides > 1000
     assert UsdGeom.PrimvarsAPI(curves.GetPrim()).GetPrimvar("guideIds").GetElementSize() == 4
     assert result.outputs["render_metrics"]["pred"]["strands"] == 6000
-    assert result.outputs["metrics"]["pred"]["strands"] == len(guides.GetCurveVertexCountsAttr().Get())
+    assert result.outputs["metrics"]["pred"]["strands"] == n_guides
     assert UsdGeom.GetStageUpAxis(stage) == "Y"
     assert (out / "contact_sheet.png").stat().st_size > 10_000
     assert (out / "report" / "index.html").is_file()
@@ -160,5 +161,5 @@ def test_demo_end_to_end_at_reduced_size(tmp_path):
     stage = Usd.Stage.Open(str(tmp_path / "out3" / "groom.usda"))
     assert not stage.GetPrimAtPath("/Groom/Guides").IsValid()
     strands = UsdGeom.BasisCurves(stage.GetPrimAtPath("/Groom/Strands"))
-    assert len(strands.GetCurveVertexCountsAttr().Get()) == len(guides.GetCurveVertexCountsAttr().Get())
+    assert len(strands.GetCurveVertexCountsAttr().Get()) == n_guides
     assert none.report["nodes"]["grow"]["cache_hit"]
