@@ -132,7 +132,8 @@ def test_reconstruction_colour_from_photos():
     graph["nodes"]["groom"]["params"]["colour_pattern"] = "streaks"
     graph["nodes"]["capture"]["params"]["hair_width"] = HAIR_WIDTH
     graph["nodes"]["colour"] = {"type": "strands.colour_from_photos",
-                                "inputs": {"capture": "load.capture", "strands": "clear", "head": "load.head"}}
+                                "inputs": {"capture": "load.capture", "strands": "clear", "head": "load.head"},
+                                "params": {"hair_width": HAIR_WIDTH}}
     for name in ("previews", "truth_previews", "photos", "sheet", "eval", "report", "export"):
         graph["nodes"].pop(name, None)
     graph["outputs"] = {"coloured": "colour", "truth": "groom.strands"}
