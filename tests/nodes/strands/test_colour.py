@@ -132,8 +132,9 @@ def test_reconstruction_colour_from_photos():
     graph["nodes"]["groom"]["params"]["colour_pattern"] = "streaks"
     graph["nodes"]["capture"]["params"]["hair_width"] = HAIR_WIDTH
     graph["nodes"]["colour"] = {"type": "strands.colour_from_photos",
-                                "inputs": {"capture": "load.capture", "strands": "clear", "head": "load.head"},
-                                "params": {"hair_width": HAIR_WIDTH}}
+                                "inputs": {"capture": "load.capture", "strands": "clear", "head": "load.head"}}
+    # (the node's default hair width, 0.2 mm, for the shadows: from the reconstructed strands,
+    # laid out unlike the true ones, the photographs' 1.5 mm over-shadows: Delta E 11.4, not 7.6)
     for name in ("previews", "truth_previews", "photos", "sheet", "eval", "report", "export"):
         graph["nodes"].pop(name, None)
     graph["outputs"] = {"coloured": "colour", "truth": "groom.strands"}
