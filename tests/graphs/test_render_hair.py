@@ -28,10 +28,10 @@ def cache(tmp_path_factory):
 
 def render_graph(render_strands: int) -> dict:
     """reconstruct.json's render_hair and export nodes, upstream nodes replaced by a synthetic
-    head and groom: ``clear`` (the guides) is the groom, ``load.head`` the head mesh, ``layers``
+    head and groom: ``colour`` (the guides) is the groom, ``load.head`` the head mesh, ``layers``
     the groom's roots as follicles (none here), ``region`` the hair volume (none here)."""
     rec = json.loads((GRAPHS / "reconstruct.json").read_text())
-    rename = {"clear": "groom.strands", "load.head": "head.mesh", "scalp": "scalp"}
+    rename = {"colour": "groom.strands", "load.head": "head.mesh", "scalp": "scalp"}
     render = dict(rec["nodes"]["render_hair"])
     render["inputs"] = {k: rename[v] for k, v in render["inputs"].items() if v in rename}  # no grid here
     export = dict(rec["nodes"]["export"])

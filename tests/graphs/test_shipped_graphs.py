@@ -50,9 +50,10 @@ def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
     rec = json.loads((GRAPHS / "reconstruct.json").read_text())
     assert list(rec["inputs"])[0] == "capture"
     assert set(seed["inputs"]) <= set(rec["inputs"])  # every seed input works on reconstruct too
-    # the same outputs; the strands come from clear_head, the last step (after resampling, so
-    # that no exported point lies inside the head); the render hair beside them
-    assert rec["outputs"] == {**seed["outputs"], "strands": "clear", "render_hair": "render_hair.strands"}
+    # the same outputs; the strands come from clear_head, the last geometric step (after
+    # resampling, so that no exported point lies inside the head), coloured from the
+    # photographs; the render hair beside them
+    assert rec["outputs"] == {**seed["outputs"], "strands": "colour", "render_hair": "render_hair.strands"}
     assert seed["outputs"]["strands"] == "resample"
     changed = {"grow", "resample", "export"}  # growth rules; resample reads the waved strands, export the cleared
     for nid, node in seed["nodes"].items():
@@ -64,6 +65,8 @@ def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
     assert rec["nodes"]["clear"]["type"] == "strands.clear_head"
     assert rec["nodes"]["resample"]["inputs"] == {"strands": "wave"}
     assert rec["nodes"]["clear"]["inputs"]["strands"] == "resample"
+    assert rec["nodes"]["colour"] == {**rec["nodes"]["colour"], "type": "strands.colour_from_photos",
+                                      "inputs": {"capture": "load.capture", "strands": "clear", "head": "load.head"}}
     assert rec["nodes"]["export"]["inputs"]["strands"] == "render_hair.strands"
     grow = rec["nodes"]["grow"]["params"]
     assert rec["inputs"]["on_exit"]["default"] != "stop" and grow["inset"] == "$inputs.inset"
@@ -76,10 +79,10 @@ def test_reconstruct_render_hair_from_the_guides():
     rec = json.loads((GRAPHS / "reconstruct.json").read_text())
     seed = json.loads((GRAPHS / "seed.json").read_text())
     order = list(rec["nodes"])
-    assert order.index("clear") < order.index("render_hair") < order.index("export")
+    assert order.index("clear") < order.index("colour") < order.index("render_hair") < order.index("export")
     node = rec["nodes"]["render_hair"]
     assert node["type"] == "strands.interpolate"
-    assert node["inputs"] == {"guides": "clear", "head": "load.head", "region": "scalp", "grid": "region"}
+    assert node["inputs"] == {"guides": "colour", "head": "load.head", "region": "scalp", "grid": "region"}
     assert node["params"]["count"] == "$inputs.render_strands"
     assert rec["inputs"]["render_strands"]["type"] == "integer"
     assert rec["inputs"]["render_strands"]["default"] == 100_000
@@ -87,7 +90,7 @@ def test_reconstruct_render_hair_from_the_guides():
         "strands": "render_hair.strands", "guides": "render_hair.guides", "guide_ids": "render_hair.guide_ids",
         "guide_weights": "render_hair.guide_weights", "head": "load.head", "follicles": "layers"}
     # the guides stay the "strands" output (comparable with seed.json's), the render hair beside
-    assert rec["outputs"]["strands"] == "clear" and rec["outputs"]["render_hair"] == "render_hair.strands"
+    assert rec["outputs"]["strands"] == "colour" and rec["outputs"]["render_hair"] == "render_hair.strands"
     # the seed pipeline has no render hair
     assert "render_strands" not in seed["inputs"]
     assert all(n["type"] != "strands.interpolate" for n in seed["nodes"].values())
@@ -105,6 +108,18 @@ def test_demo_evaluates_guides_and_render_hair():
     ev = nodes[demo["outputs"]["render_metrics"].split(".")[0]]
     assert ev["type"] == "eval.strands" and ev["inputs"]["pred"] == "render_hair.strands"
     assert ev["inputs"]["truth"] == nodes["eval"]["inputs"]["truth"]
+
+
+def test_demo_shows_the_photographs_colour():
+    """The demo's groom has a colour pattern worth recovering; the previews and the photo
+    scores read the strands coloured from the photographs (the contact sheet's reconstruction
+    column in the photographs' colour), the truth previews the truth's own colours."""
+    demo = json.loads((GRAPHS / "demo.json").read_text())
+    nodes = demo["nodes"]
+    assert nodes["groom"]["params"]["colour_pattern"] == "streaks"
+    assert nodes["previews"]["inputs"]["strands"] == "colour" and nodes["photos"]["inputs"]["strands"] == "colour"
+    assert nodes["truth_previews"]["inputs"]["strands"] == "groom.strands"
+    assert nodes["colour"]["type"] == "strands.colour_from_photos"
 
 
 def test_gabor_variant_differs_from_seed_only_in_the_2d_observations():
