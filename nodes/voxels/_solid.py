@@ -12,6 +12,8 @@ common in synthetic data) has probability zero.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..types import Mesh
@@ -187,7 +189,7 @@ def voxelize_solid(mesh: Mesh, origin, edge: float, shape) -> np.ndarray:
     return (out[:, :, :nz] & 1).astype(bool)
 
 
-def inside_mesh(mesh: Mesh, points, *, chunk: int = 4_000_000) -> np.ndarray:
+def inside_mesh(mesh: Mesh, points, *, chunk: int = 2_000_000, workers: int | None = None) -> np.ndarray:
     """Whether each point lies inside a mesh (ray parity along +Z; open boundaries capped).
 
     Parameters
@@ -197,7 +199,10 @@ def inside_mesh(mesh: Mesh, points, *, chunk: int = 4_000_000) -> np.ndarray:
     points : array_like, (N, 3)
         Query points in mm.
     chunk : int
-        Upper bound on (point, candidate triangle) pairs tested at once (memory).
+        Upper bound on (point, candidate triangle) pairs tested at once, per worker (memory).
+    workers : int | None
+        Threads the chunks are shared among (NumPy releases the GIL in the arithmetic);
+        None: two, or one on a single CPU. The result does not depend on it.
 
     Returns
     -------
@@ -235,11 +240,16 @@ def inside_mesh(mesh: Mesh, points, *, chunk: int = 4_000_000) -> np.ndarray:
     stop = np.searchsorted(key, qkey, "right")
     n = stop - start
     bounds = np.concatenate([[0], np.cumsum(n)])
+    chunks = []  # point ranges of at most ``chunk`` (point, triangle) pairs
     first = 0
     while first < len(pts):
         last = int(np.searchsorted(bounds, bounds[first] + max(chunk, 1), "right")) - 1
-        last = max(last, first + 1)
-        sel = np.arange(first, min(last, len(pts)))
+        last = min(max(last, first + 1), len(pts))
+        chunks.append((first, last))
+        first = last
+
+    def one(first: int, last: int) -> None:  # each chunk writes its own rows
+        sel = np.arange(first, last)
         cnt = n[sel]
         pid = np.repeat(sel, cnt)
         pair = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(start[sel], cnt)
@@ -249,6 +259,16 @@ def inside_mesh(mesh: Mesh, points, *, chunk: int = 4_000_000) -> np.ndarray:
         pid, tt = pid[above], tt[above]
         inside, zhit = _hits(maps, tt, q[pid, 0], q[pid, 1])
         up = inside & (zhit > pts[pid, 2])
-        result[sel] = (np.bincount(pid[up] - sel[0], minlength=len(sel)) & 1).astype(bool)
-        first = int(sel[-1]) + 1
+        result[sel] = (np.bincount(pid[up] - first, minlength=len(sel)) & 1).astype(bool)
+
+    n_workers = min(workers if workers is not None else min(2, os.cpu_count() or 1), len(chunks))
+    if n_workers > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=n_workers, thread_name_prefix="inside_mesh") as pool:
+            for fut in [pool.submit(one, a, b) for a, b in chunks]:
+                fut.result()
+    else:
+        for a, b in chunks:
+            one(a, b)
     return result

@@ -93,8 +93,9 @@ def test_inside_mesh_matches_the_ball_and_the_voxeliser():
     far = np.abs(d - r) > 0.5
     got = inside_mesh(m, pts)
     assert np.array_equal(got[far], (d < r)[far])
-    # small chunks give the same answer
-    assert np.array_equal(inside_mesh(m, pts, chunk=1000), got)
+    # small chunks give the same answer, on one thread or shared among three
+    assert np.array_equal(inside_mesh(m, pts, chunk=1000, workers=1), got)
+    assert np.array_equal(inside_mesh(m, pts, chunk=1000, workers=3), got)
     origin, shape = (-45.0, -45.0, -45.0), (46, 46, 46)
     c = grid_centers(origin, 2.0, shape).reshape(-1, 3)
     assert np.array_equal(inside_mesh(m, c), voxelize_solid(m, origin, 2.0, shape).reshape(-1))
