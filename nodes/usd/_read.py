@@ -64,17 +64,22 @@ def _get(attr, time):
     return attr.Get(time) if attr and attr.HasValue() else None
 
 
-def _uniform_primvar(primvars, name: str, n_curves: int, n_points: int, time):
-    """A primvar as one value per curve (uniform, or constant broadcast), else None."""
-    from pxr import UsdGeom
+def _flattened(primvars, name: str, time):
+    """A primvar's flattened values and its interpolation, or None where it has none."""
     pv = primvars.GetPrimvar(name)
     if not pv or not pv.HasValue():
         return None
     value = pv.ComputeFlattened(time)
-    if value is None:
+    return None if value is None else (np.asarray(value), pv.GetInterpolation())
+
+
+def _uniform_primvar(primvars, name: str, n_curves: int, n_points: int, time):
+    """A primvar as one value per curve (uniform, or constant broadcast), else None."""
+    from pxr import UsdGeom
+    got = _flattened(primvars, name, time)
+    if got is None:
         return None
-    a = np.asarray(value)
-    interp = pv.GetInterpolation()
+    a, interp = got
     if interp == UsdGeom.Tokens.uniform and len(a) == n_curves:
         return a
     if interp == UsdGeom.Tokens.constant and len(a) == 1:
@@ -85,14 +90,11 @@ def _uniform_primvar(primvars, name: str, n_curves: int, n_points: int, time):
 def _vertex_primvar(primvars, name: str, n_points: int, time):
     """A primvar as one value per point (vertex or varying with as many values), else None."""
     from pxr import UsdGeom
-    pv = primvars.GetPrimvar(name)
-    if not pv or not pv.HasValue():
+    got = _flattened(primvars, name, time)
+    if got is None:
         return None
-    value = pv.ComputeFlattened(time)
-    if value is None:
-        return None
-    a = np.asarray(value)
-    if pv.GetInterpolation() in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(a) == n_points:
+    a, interp = got
+    if interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(a) == n_points:
         return a
     return None
 
