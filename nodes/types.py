@@ -136,13 +136,15 @@ def _undistort(xd: np.ndarray, dist: np.ndarray, iterations: int = 20) -> np.nda
 @dataclasses.dataclass(frozen=True)
 class View:
     """One photograph of a capture: its image, its camera, an optional hair mask
-    (bool H x W, True = hair) and its 2D landmarks (name -> (u, v) pixels)."""
+    (bool H x W, True = hair), its 2D landmarks (name -> (u, v) pixels) and an optional
+    head mask (bool H x W, True = the rest of the head: skin, face, ears, neck)."""
 
     name: str
     image: Image
     camera: Camera
     mask: Optional[np.ndarray] = None
     landmarks: dict = dataclasses.field(default_factory=dict)
+    head_mask: Optional[np.ndarray] = None
 
 
 # --------------------------------------------------------------------------- geometry
@@ -191,13 +193,15 @@ class Polyline3D:
 class Capture:
     """A loaded capture folder (contracts.md ``hairgraph.capture/1``), converted to mm, Y up.
 
-    Exactly one of ``shell`` and ``traces`` is set. ``traces`` is a tuple of (K_i, 3)
+    At most one of ``shell`` and ``traces`` is set. ``traces`` is a tuple of (K_i, 3)
     polylines. ``parting_stroke`` is (P, 2) pixels in the view named ``parting_view``.
-    ``landmarks`` maps a name to its 3D position (x, y, z) in mm.
+    ``landmarks`` maps a name to its 3D position (x, y, z) in mm. A capture of photographs
+    alone has ``head`` None, neither shell nor traces, ``scalp_boundary`` (0, 3) and
+    ``parting_view`` "" (see :func:`hairgraph.nodes.capture.require`).
     """
 
     views: tuple
-    head: Mesh
+    head: Optional[Mesh]
     shell: Optional[Mesh]
     traces: Optional[tuple]
     scalp_boundary: np.ndarray

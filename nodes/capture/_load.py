@@ -21,7 +21,7 @@ from hairgraph import HairgraphError, NodeError
 from ..types import Camera, Capture, View
 from ..mesh import UNIT_SCALE, USD_EXTENSIONS, Z_UP_TO_Y_UP
 
-__all__ = ["load_capture", "capture_schema", "FORMAT", "MANIFEST"]
+__all__ = ["load_capture", "capture_schema", "require", "FORMAT", "MANIFEST", "OPTIONAL_FIELDS"]
 
 FORMAT = "hairgraph.capture/1"
 MANIFEST = "capture.json"
@@ -178,18 +178,22 @@ class _Reader:
         except HairgraphError as e:
             raise self.fail(where + ["image"], str(e).replace(f"{image_path}: ", ""), image_path) from None
         h, w = image.height, image.width
-        mask = None
-        if "mask" in doc:
-            mask_path = self.resolve(where + ["mask"], doc["mask"])
+        masks = {}
+        for key in ("mask", "head_mask"):
+            if key not in doc:
+                masks[key] = None
+                continue
+            mask_path = self.resolve(where + [key], doc[key])
             try:
                 pixels, _ = read_pixels(mask_path)
             except HairgraphError as e:
-                raise self.fail(where + ["mask"], str(e).replace(f"{mask_path}: ", ""), mask_path) from None
+                raise self.fail(where + [key], str(e).replace(f"{mask_path}: ", ""), mask_path) from None
             if pixels.shape[:2] != (h, w):
-                raise self.fail(where + ["mask"], f"mask is {pixels.shape[1]} x {pixels.shape[0]} px but the image "
-                                f"{doc['image']} is {w} x {h}", mask_path)
+                raise self.fail(where + [key], f"{key.replace('_', ' ')} is {pixels.shape[1]} x {pixels.shape[0]} "
+                                f"px but the image {doc['image']} is {w} x {h}", mask_path)
             colour = pixels[..., :3] if pixels.shape[2] >= 3 else pixels[..., :1]  # alpha is not hair
-            mask = np.any(colour != 0, axis=2)
+            masks[key] = np.any(colour != 0, axis=2)
+        mask = masks["mask"]
         landmarks2d = {name: [float(u), float(v)] for name, (u, v) in doc.get("landmarks", {}).items()}
         cam_doc = doc.get("camera")
         if cam_doc is None:
@@ -226,14 +230,14 @@ class _Reader:
                 camera, rms = solve_pnp(cam["K"], cam["dist"], X, x, w, h)
             except NodeError as e:
                 raise self.fail(where + ["landmarks"], e.reason) from None
-        return View(doc["name"], image, camera, mask, landmarks2d), rms
+        return View(doc["name"], image, camera, mask, landmarks2d, masks["head_mask"]), rms
 
 
 def _schema_message(error) -> str:
     """A schema violation in words a user can act on."""
     schema, instance = error.schema, error.instance
-    if error.validator == "oneOf" and not error.absolute_path:
-        return "exactly one of hair_shell (a mesh) and hair_traces (a JSON file of polylines) is required"
+    if error.validator == "not" and not error.absolute_path:
+        return "at most one of hair_shell (a mesh) and hair_traces (a JSON file of polylines) may be given"
     if error.validator in ("minItems", "maxItems") and isinstance(schema, dict) and "prefixItems" in schema:
         n = len(schema["prefixItems"])
         shape = f"a {n} x 3 matrix of numbers" if all("$ref" in p for p in schema["prefixItems"]) else f"{n} numbers"
@@ -266,16 +270,17 @@ def _first_non_finite(value, path=()):
 MIN_HEAD_PIXELS = 8.0
 
 
-def _check_head_in_view(reader, i: int, view, head) -> None:
+def _check_head_in_view(reader, i: int, view, head, what: str = "head mesh") -> None:
     """The head must lie in front of a view's camera and cover some of its photograph:
     a degenerate pose (t = 0: the camera at the origin, inside the head; a camera 1e308 mm
-    away) otherwise runs on with no hair seen in that view."""
+    away) otherwise runs on with no hair seen in that view. ``head`` is the head mesh, or
+    the shell's when the capture has no head (``what`` names it)."""
     depth = view.camera.to_camera(head.vertices)[:, 2]
     behind = int(np.count_nonzero(~(depth > 0)))
     # a head mesh may reach past a close camera (a neck, a torso): a quarter is a camera inside
     if behind > len(depth) // 4:
         raise reader.fail(["views", i, "camera"],
-                          f"view {view.name!r}: {behind} of {len(depth)} head mesh vertices lie behind the camera "
+                          f"view {view.name!r}: {behind} of {len(depth)} {what} vertices lie behind the camera "
                           f"(is the camera inside the head, or its pose wrong?)")
     with np.errstate(all="ignore"):
         px = view.camera.project(head.vertices[depth > 0])
@@ -285,7 +290,7 @@ def _check_head_in_view(reader, i: int, view, head) -> None:
     size = float(np.max(hi - lo)) if finite.all() else 0.0
     if not size >= MIN_HEAD_PIXELS:
         raise reader.fail(["views", i, "camera"],
-                          f"view {view.name!r}: the head projects {size:.3g} px across in its {cam.width} x "
+                          f"view {view.name!r}: the {what.replace(' mesh', '')} projects {size:.3g} px across in its {cam.width} x "
                           f"{cam.height} photograph: the camera's pose or intrinsics are wrong")
 
 
@@ -322,6 +327,18 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     Paper §2 (the inputs). Lengths are scaled from ``units`` to mm; a Z-up capture is turned
     by M: (x, y, z) -> (x, z, -y), cameras with it (R' = R M^-1, t' = t). Views with K and
     2D landmarks but no R, t get their pose from :func:`hairgraph.nodes.camera.solve_pnp`.
+
+    ``head_mesh``, ``hair_shell`` / ``hair_traces``, ``scalp_boundary`` and ``parting`` are
+    optional (issue 16: a capture of photographs, masks and cameras alone): a missing one is
+    ``head`` None, ``shell`` and ``traces`` None, ``scalp_boundary`` (0, 3), ``parting_view``
+    ""; a node that needs one asks :func:`require`, which names the missing field. Each view
+    is checked to see the head mesh (else the hair shell) when the capture has one.
+
+    Examples
+    --------
+    >>> capture = load_capture("captures/anna")  # doctest: +SKIP
+    >>> capture.head is None  # photographs, masks and cameras only  # doctest: +SKIP
+    True
     """
     import jsonschema
 
@@ -371,10 +388,12 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     for i, vdoc in enumerate(doc["views"]):  # cheap checks first, before meshes and images load
         if "camera" in vdoc:
             reader.camera_arrays(["views", i, "camera"], vdoc["camera"])
-    head = reader.mesh(["head_mesh"], doc["head_mesh"])
+    head = reader.mesh(["head_mesh"], doc["head_mesh"]) if "head_mesh" in doc else None
     shell = reader.mesh(["hair_shell"], doc["hair_shell"]) if "hair_shell" in doc else None
     traces = reader.traces(["hair_traces"], doc["hair_traces"]) if "hair_traces" in doc else None
-    boundary = reader.to_world(np.array(doc["scalp_boundary"], np.float64))
+    boundary = reader.to_world(np.array(doc.get("scalp_boundary", np.zeros((0, 3))), np.float64).reshape(-1, 3))
+    # the head in view: the head mesh, else the shell (a capture of photographs alone: not checked here)
+    seen, seen_as = (head, "head mesh") if head is not None else (shell, "hair shell")
 
     views = []
     for i, vdoc in enumerate(doc["views"]):
@@ -388,7 +407,8 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
                                   f"view {view.name!r}: landmark(s) {', '.join(behind[:5])}"
                                   f"{' ...' if len(behind) > 5 else ''} lie behind the camera, which sees them in "
                                   f"its photograph (is the camera inside the head, or its pose wrong?)")
-        _check_head_in_view(reader, i, view, head)
+        if seen is not None and len(seen.vertices):
+            _check_head_in_view(reader, i, view, seen, seen_as)
         if ctx is not None:
             if rms is not None:
                 ctx.log.info("view %s: pose solved from %d landmarks, RMS reprojection error %.3f px",
@@ -412,3 +432,74 @@ def load_capture(folder, *, clean: bool = True, ctx=None) -> Capture:
     return Capture(tuple(views), head, shell, traces, boundary, parting["view"] if parting else "", stroke,
                    landmarks)
 
+
+
+#: the optional top-level fields of a capture, by manifest name -> what a missing one is
+OPTIONAL_FIELDS = {
+    "head_mesh": "head None",
+    "hair_shell": "shell None",
+    "hair_traces": "traces None",
+    "scalp_boundary": "scalp_boundary of shape (0, 3)",
+    "parting": "parting_view '' and parting_stroke of shape (0, 2)",
+}
+
+
+def require(capture: Capture, field: str, *, input: str = "capture", why: str = ""):
+    """A capture's optional field, or a :class:`~hairgraph.NodeError` naming it when absent.
+
+    Parameters
+    ----------
+    capture : Capture
+        The capture.
+    field : {"head_mesh", "hair_shell", "hair_traces", "hair_shell or hair_traces", "scalp_boundary", "parting"}
+        The field by its name in ``capture.json``.
+    input : str
+        The node's input (or parameter) the capture came in by, for the error.
+    why : str
+        What the node needs it for, appended to the error (``"to orient by"``).
+
+    Returns
+    -------
+    object
+        ``head_mesh``: the head :class:`~hairgraph.nodes.types.Mesh`; ``hair_shell``: the
+        shell mesh; ``hair_traces``: the tuple of polylines; ``hair_shell or hair_traces``:
+        whichever is given; ``scalp_boundary``: the (B, 3) loop; ``parting``:
+        ``(view name, (P, 2) stroke)``.
+
+    Raises
+    ------
+    NodeError
+        ``input 'capture': the capture has no head_mesh (...)``; the engine adds the node,
+        so the message names the node, the input and the field.
+
+    Examples
+    --------
+    >>> from hairgraph import NodeError
+    >>> from hairgraph.nodes.types import Capture
+    >>> bare = Capture((), None, None, None, np.zeros((0, 3)), "", np.zeros((0, 2)))
+    >>> try:
+    ...     require(bare, "head_mesh", why="for the head output")
+    ... except NodeError as e:
+    ...     print(e)
+    input 'capture': the capture has no head_mesh (for the head output; a capture of photographs alone leaves it out: add one to capture.json)
+    """
+    if field == "head_mesh":
+        value = capture.head
+    elif field == "hair_shell":
+        value = capture.shell
+    elif field == "hair_traces":
+        value = capture.traces or None
+    elif field == "hair_shell or hair_traces":
+        value = capture.shell if capture.shell is not None else (capture.traces or None)
+    elif field == "scalp_boundary":
+        b = np.asarray(capture.scalp_boundary, np.float64).reshape(-1, 3)
+        value = b if len(b) >= 3 else None
+    elif field == "parting":
+        value = (capture.parting_view, capture.parting_stroke) if capture.parting_view else None
+    else:
+        raise ValueError(f"unknown capture field {field!r}")
+    if value is None:
+        lead = f"{why}; " if why else ""
+        raise NodeError(f"the capture has no {field} ({lead}a capture of photographs alone leaves it out: add one "
+                        f"to capture.json)", input=input)
+    return value

@@ -7,7 +7,7 @@ from typing import Literal, NamedTuple
 from hairgraph import Context, Files, Folder, node
 
 from ..types import Capture, Mesh, Polyline3D
-from ._load import load_capture
+from ._load import load_capture, require
 from ._write import capture_files
 
 
@@ -42,7 +42,10 @@ def load(*, path: Folder, clean: bool = True, ctx: Context) -> CaptureOutputs:
     Paper §2 (inputs: head and hair-shape models, follicle region, five photographs,
     landmarks, parting stroke). Units are converted to mm and Z-up captures turned Y-up,
     cameras with them; views given as K plus 2D landmarks get their pose by PnP. Every
-    problem is an error naming the file and the field (``views[2].camera.R``).
+    problem is an error naming the file and the field (``views[2].camera.R``). A capture
+    without a ``head_mesh`` or ``scalp_boundary`` (photographs alone, issue 16) is an error
+    naming the missing field, since this node's ``head`` and ``scalp_boundary`` outputs are
+    them: read such a capture with ``capture.read``.
 
     Examples
     --------
@@ -51,8 +54,55 @@ def load(*, path: Folder, clean: bool = True, ctx: Context) -> CaptureOutputs:
     ['front', 'left', 'right', 'back', 'top']
     """
     capture = load_capture(path, clean=clean, ctx=ctx)
+    _parts(capture, "path", "capture.load")
     ctx.log.info("%s: %d views, head %d vertices", path, len(capture.views), len(capture.head.vertices))
     return unpack(capture)
+
+
+def _parts(capture: Capture, input: str, node_type: str) -> tuple:
+    hint = (f"{node_type}'s head and scalp_boundary outputs are the capture's; read a capture of photographs "
+            f"alone with capture.read")
+    return (require(capture, "head_mesh", input=input, why=hint),
+            require(capture, "scalp_boundary", input=input, why=hint))
+
+
+@node("capture.read", version=1)
+def read(*, path: Folder, clean: bool = True, ctx: Context) -> Capture:
+    """Read a capture folder as one ``Capture``, with whatever optional parts it has.
+
+    Parameters
+    ----------
+    path : Folder
+        The capture folder (see ``capture.load``).
+    clean : bool
+        Repair the head and shell meshes when the capture has them.
+
+    Returns
+    -------
+    Capture
+        The capture in mm and Y up; ``head`` None, no shell or traces, an empty
+        ``scalp_boundary`` or no parting where ``capture.json`` leaves them out.
+
+    Notes
+    -----
+    Issue 16: a capture of photographs, masks and cameras alone. Nodes that need a part the
+    capture lacks fail naming the node, its input and the missing field
+    (:func:`~hairgraph.nodes.capture.require`).
+
+    Examples
+    --------
+    >>> capture = read(path="captures/phone")  # doctest: +SKIP
+    >>> capture.head is None  # doctest: +SKIP
+    True
+    """
+    capture = load_capture(path, clean=clean, ctx=ctx)
+    missing = [name for name, absent in (("head_mesh", capture.head is None),
+                                         ("hair_shell / hair_traces", capture.shell is None and not capture.traces),
+                                         ("scalp_boundary", len(capture.scalp_boundary) < 3),
+                                         ("parting", not capture.parting_view)) if absent]
+    ctx.log.info("%s: %d views%s", path, len(capture.views),
+                 f"; without {', '.join(missing)}" if missing else "")
+    return capture
 
 
 @node("capture.unpack", version=1)
@@ -73,7 +123,8 @@ def unpack(capture: Capture) -> CaptureOutputs:
 
     Notes
     -----
-    Paper §2: the head model and the traced follicle region are inputs of the method.
+    Paper §2: the head model and the traced follicle region are inputs of the method. A
+    capture without them is an error naming the missing field.
 
     Examples
     --------
@@ -81,7 +132,8 @@ def unpack(capture: Capture) -> CaptureOutputs:
     >>> out.head is capture.head  # doctest: +SKIP
     True
     """
-    return CaptureOutputs(capture, capture.head, Polyline3D(capture.scalp_boundary, closed=True))
+    head, boundary = _parts(capture, "capture", "capture.unpack")
+    return CaptureOutputs(capture, head, Polyline3D(boundary, closed=True))
 
 
 @node("capture.write", version=1)

@@ -20,13 +20,17 @@ IMAGE_FORMATS = {"png": (".png", "uint8"), "tif": (".tif", "uint16"), "exr": (".
 MESH_FORMATS = ("obj", "ply", "off", "stl")
 
 
+#: the file stems a view's stem ``s`` takes: its image, mask and head mask
+_VIEW_FILES = ("{}", "{}_mask", "{}_head_mask")
+
+
 def _safe_stem(name: str, taken: set) -> str:
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "view"
     out, k = stem, 2
-    while out.lower() in taken:
+    while any(f.format(out).lower() in taken for f in _VIEW_FILES):
         out = f"{stem}_{k}"
         k += 1
-    taken.add(out.lower())
+    taken.update(f.format(out).lower() for f in _VIEW_FILES)
     return out
 
 
@@ -52,8 +56,9 @@ def capture_files(capture: Capture, *, image_format: str = "png", mesh_format: s
     Returns
     -------
     Files
-        ``capture.json``, ``head.<ext>``, ``shell.<ext>`` or ``traces.json``, and per view
-        ``<name>.<ext>`` and ``<name>_mask.png`` (hair = 255, 8-bit grey).
+        ``capture.json``, ``head.<ext>``, ``shell.<ext>`` or ``traces.json`` (each where the
+        capture has it), and per view ``<name>.<ext>``, ``<name>_mask.png`` (hair = 255,
+        8-bit grey) and ``<name>_head_mask.png`` (head = 255) where the view has them.
 
     Examples
     --------
@@ -69,19 +74,22 @@ def capture_files(capture: Capture, *, image_format: str = "png", mesh_format: s
                         input="image_format")
     if mesh_format not in MESH_FORMATS:
         raise NodeError(f"mesh_format must be one of {list(MESH_FORMATS)}, got {mesh_format!r}", input="mesh_format")
-    if (capture.shell is None) == (capture.traces is None):
-        raise NodeError("a capture holds exactly one of a shell mesh and traces", input="capture")
+    if capture.shell is not None and capture.traces is not None:
+        raise NodeError("a capture holds at most one of a shell mesh and traces", input="capture")
     files: dict[str, bytes] = {}
     doc: dict = {"format": FORMAT, "units": "mm", "up_axis": "Y"}
-    doc["head_mesh"] = f"head.{mesh_format}"
-    files[doc["head_mesh"]] = mesh_bytes(capture.head, mesh_format)
+    if capture.head is not None:
+        doc["head_mesh"] = f"head.{mesh_format}"
+        files[doc["head_mesh"]] = mesh_bytes(capture.head, mesh_format)
     if capture.shell is not None:
         doc["hair_shell"] = f"shell.{mesh_format}"
         files[doc["hair_shell"]] = mesh_bytes(capture.shell, mesh_format)
-    else:
+    elif capture.traces is not None:
         doc["hair_traces"] = "traces.json"
         files["traces.json"] = (json.dumps([_floats(t) for t in capture.traces]) + "\n").encode()
-    doc["scalp_boundary"] = _floats(capture.scalp_boundary)
+    boundary = np.asarray(capture.scalp_boundary, np.float64).reshape(-1, 3)
+    if len(boundary):
+        doc["scalp_boundary"] = _floats(boundary)
     if capture.parting_view:
         doc["parting"] = {"view": capture.parting_view, "stroke": _floats(capture.parting_stroke)}
     if capture.landmarks:
@@ -99,13 +107,15 @@ def capture_files(capture: Capture, *, image_format: str = "png", mesh_format: s
             pixels = np.concatenate([colour, pixels[..., 3:]], axis=2) if pixels.shape[2] == 4 else colour
         entry: dict = {"name": view.name, "image": stem + ext}
         files[entry["image"]] = encode_image(pixels, ext, dtype=dtype)
-        if view.mask is not None:
-            mask = np.asarray(view.mask, bool)
+        for key, mask in (("mask", view.mask), ("head_mask", getattr(view, "head_mask", None))):
+            if mask is None:
+                continue
+            mask = np.asarray(mask, bool)
             if mask.shape != (img.height, img.width):
-                raise NodeError(f"view {view.name!r}: mask is {mask.shape[::-1]} px, image {img.width} x {img.height}",
-                                input="capture")
-            entry["mask"] = f"{stem}_mask.png"
-            files[entry["mask"]] = encode_image(mask.astype(np.float32), ".png", dtype="uint8")
+                raise NodeError(f"view {view.name!r}: {key.replace('_', ' ')} is {mask.shape[::-1]} px, image "
+                                f"{img.width} x {img.height}", input="capture")
+            entry[key] = f"{stem}_{key}.png"
+            files[entry[key]] = encode_image(mask.astype(np.float32), ".png", dtype="uint8")
         c = view.camera
         if (c.width, c.height) != (img.width, img.height):
             raise NodeError(f"view {view.name!r}: camera is {c.width} x {c.height} px, image {img.width} x {img.height}",

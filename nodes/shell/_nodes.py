@@ -115,8 +115,10 @@ def from_traces(capture: Capture, *, method: Literal["poisson", "sections"] = "p
         from ..mesh import clean_mesh
 
         return clean_mesh(capture.shell, max_hole_edges=0)
-    if not capture.traces:
-        raise NodeError("the capture has neither a hair shell mesh nor hair traces", input="capture")
+    from ..capture import require
+
+    require(capture, "hair_shell or hair_traces", why="a capture of photographs alone has neither: carve a shell "
+            "from its masks with shell.visual_hull")
     center = None
     if capture.head is not None and len(capture.head.faces):
         from ..voxels import head_center

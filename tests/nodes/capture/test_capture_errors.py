@@ -61,9 +61,10 @@ def test_manifest_that_is_not_json(folder):
 @pytest.mark.parametrize("change, field, words", [
     (lambda d: d.update(format="hairgraph.capture/9"), "format", "unsupported format"),
     (lambda d: d.update(units="inch"), "units", "inch"),
-    (lambda d: d.pop("head_mesh"), "(root)", "head_mesh"),
+    (lambda d: d.update(head_mesh=7), "head_mesh", "not of type"),  # optional (issue 16), but checked when given
+    (lambda d: d.update(head_mesh=""), "head_mesh", "should be non-empty"),
     (lambda d: d.update(traces="t.json"), "(root)", "traces"),
-    (lambda d: d.update(hair_traces="traces.json"), "(root)", "exactly one of hair_shell"),
+    (lambda d: d.update(hair_traces="traces.json"), "(root)", "at most one of hair_shell"),
     (lambda d: d["views"][1].update(image=7), "views[1].image", "not of type"),
     (lambda d: d["views"][0]["camera"].update(K=[[1, 0, 0], [0, 1, 0]]), "views[0].camera.K", ""),
     (lambda d: d["views"][0]["camera"].update(R=[[1, 0, 0], [0, 1, 0], [0, 0, "x"]]), "views[0].camera.R[2][2]", ""),
