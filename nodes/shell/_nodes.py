@@ -9,7 +9,7 @@ from hairgraph import Context, NodeError, Range, node
 from ..types import Capture, Mesh
 from ._traces import as_traces
 
-__all__ = ["reconstruct_shell", "from_traces"]
+__all__ = ["reconstruct_shell", "from_traces", "visual_hull"]
 
 
 def reconstruct_shell(traces, *, method: Literal["poisson", "sections"] = "poisson", center=None,
@@ -129,3 +129,68 @@ def from_traces(capture: Capture, *, method: Literal["poisson", "sections"] = "p
                               section_step=section_step, edge=edge)
     ctx.log.info("shell: %d vertices, %d faces", len(shell.vertices), len(shell.faces))
     return shell
+
+
+@node("shell.visual_hull", version=1)
+def visual_hull(capture: Capture, *, voxel_size: Annotated[float, Range(0.25, 20.0)] = 1.0,
+                use_head: bool = True, blur: Annotated[float, Range(0.0, 4.0)] = 1.0,
+                smooth: Annotated[int, Range(0, 200)] = 10, mesh_step: Annotated[int, Range(1, 4)] = 2,
+                backend: Literal["auto", "numpy", "opencl"] = "auto", ctx: Context) -> Mesh:
+    """The hair-and-head volume carved from every view's silhouette: a closed shell from
+    photographs, masks and cameras alone (issue 16).
+
+    Parameters
+    ----------
+    capture : Capture
+        At least two views, each with a ``mask`` (hair) and/or a ``head_mask`` (the rest of
+        the head), and a camera.
+    voxel_size : float
+        Edge of the carving grid's voxels (mm).
+    use_head : bool
+        Where a view has no ``head_mask`` and the capture has a head mesh, unite the hair
+        mask with the head's projection (synthetic captures have hair masks and a head).
+    blur : float
+        Gaussian sigma (voxels) on the occupancy before meshing (0: the voxel staircase).
+    smooth : int
+        Taubin smoothing steps on the mesh (pymeshlab).
+    mesh_step : int
+        Marching cubes step (voxels): 1 meshes every voxel, 2 (default) a quarter of the
+        triangles, about 2-voxel edges.
+    backend : {"auto", "numpy", "opencl"}
+        The carving: the OpenCL kernel (visual_hull.cl) or the NumPy reference, which keep
+        the same voxels; auto takes OpenCL where a device exists.
+
+    Returns
+    -------
+    Mesh
+        Watertight (every edge shared by two faces, once each way), wound outward, mm, Y
+        up: the outer surface of head and hair as far as the views can tell.
+
+    Notes
+    -----
+    Silhouettes: per view, ``mask | head_mask``, or ``mask | projection of the head mesh``
+    when the view has no head mask (``use_head``), else the hair mask alone (a warning: the
+    face is then carved away with the hair behind it). Bounds: the box around the common
+    part of the views' cones through their silhouettes' bounding rectangles (linear
+    programs). A voxel is kept when its centre projects, in front of the camera and inside
+    the frame, onto a silhouette pixel of every view; outside a view's frame it is carved
+    (a view vouches only for what it sees), so the hull is clipped to the common field of
+    view, e.g. flat where the frames cut the neck. The largest connected part is meshed
+    (marching cubes, scikit-image) and smoothed (pymeshlab). A visual hull contains the
+    true volume when masks and cameras are right, and overestimates it where no view sees
+    a concavity past the silhouettes (between five views 90 degrees apart: up to about a
+    fifth of the radius toward the diagonals, see benchmarks/bench_visual_hull.py).
+
+    Examples
+    --------
+    >>> shell = visual_hull(capture, voxel_size=2.0)  # doctest: +SKIP
+    >>> len(shell.faces) > 0  # doctest: +SKIP
+    True
+    """
+    from ._visual_hull import visual_hull_mesh
+
+    mesh, grid = visual_hull_mesh(capture, voxel_size=voxel_size, use_head=use_head, blur=blur, smooth=smooth,
+                                  mesh_step=mesh_step, backend=backend, log=ctx.log,
+                                  check_memory=lambda n, what: ctx.check_memory(n, what=what, input="voxel_size"))
+    ctx.log.info("visual hull: %d vertices, %d faces", len(mesh.vertices), len(mesh.faces))
+    return mesh

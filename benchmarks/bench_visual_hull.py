@@ -1,0 +1,190 @@
+"""Benchmark: shell.visual_hull's speed (NumPy reference and OpenCL kernel) and its error
+against the true shell of a synthetic capture, at 5, 8 and 12 views.
+
+The scene is what ``synthetic.capture`` photographs: ``synthetic.head`` (defaults) and a
+``synthetic.groom`` (``--strands`` strands), its true shell (``synthetic._shell.hair_shell``,
+the closed surface around strands and head that ``synthetic.capture`` gives as
+``hair_shell``) and the five cameras of ``synthetic._capture.five_cameras`` at
+``--width`` x ``--height``. More views (8, 12) are built here, not in ``nodes/synthetic``
+(whose cached captures must not change): the same framing rule (``five_cameras``' code,
+looking at the same target from the same distance) from more directions:
+
+- 8 views: the five, and three from 40 degrees above the horizon at azimuths 45, 165 and
+  285 degrees (0 = the front, +X = the subject's left = 90).
+- 12 views: the eight, and four at head height at azimuths 45, 135, 225 and 315 degrees.
+
+Masks:
+
+- ``truth`` (default): each view's silhouette of the true shell united with the head
+  mesh's projection (:func:`~hairgraph.nodes.shell._visual_hull.mesh_silhouette`): the
+  error then is the visual hull's own, from having few views.
+- ``--rendered``: also the capture's own hair masks (``synthetic._capture._hair_coverage``
+  above 0.5, as ``synthetic.capture`` makes them) united with the head's projection, as
+  ``shell.visual_hull`` forms them: hair masks follow the strands, the true shell stays 3
+  mm outside them and bridges the gaps between strands (8 mm closing), so this hull lies
+  inside the truth in places.
+
+Errors are distances in mm between 40,000 points spread over each surface and the other
+surface, above the chin (the frames cut the neck: below the chin the hull stops where the
+views' frames do), hull -> truth and truth -> hull, mean and 95th percentile, and the
+share of truth points outside the hull by more than a voxel (a correct hull has none).
+Timings: the hull from given masks (bounds, carving, meshing), median of ``--repeats``
+runs per backend, the carving alone too. Run: ``python benchmarks/bench_visual_hull.py``
+(about 2 minutes on 2 cores; ``--width 648 --height 486`` for a quick look).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from hairgraph.nodes.shell._visual_hull import (carve_numpy, carve_opencl, hull_bounds, hull_grid,
+                                                mesh_silhouette, visual_hull_mesh)
+from hairgraph.nodes.types import Capture, Image, View
+
+#: extra view directions (azimuth from the front toward +X, elevation), degrees
+EXTRA_8 = ((45.0, 40.0), (165.0, 40.0), (285.0, 40.0))
+EXTRA_12 = EXTRA_8 + ((45.0, 0.0), (135.0, 0.0), (225.0, 0.0), (315.0, 0.0))
+
+
+def frame_points(head, strands) -> np.ndarray:
+    """What synthetic.capture frames: the strands and the head above 10 mm under the chin."""
+    mesh = head.mesh
+    chin = min(v[1] for v in head.landmarks.values())
+    return np.vstack([np.asarray(strands.points, np.float64), mesh.vertices[mesh.vertices[:, 1] > chin - 10.0]])
+
+
+def cameras(points, directions, *, width: int, height: int, distance: float = 2500.0, fill: float = 0.9):
+    """Cameras framing ``points`` from each (azimuth, elevation) direction, by
+    ``five_cameras``' rule (same target, distance and fill)."""
+    from hairgraph.nodes.camera import look_at
+
+    pts = np.asarray(points, np.float64)
+    target = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    out = {}
+    for az, el in directions:
+        a, e = np.radians(az), np.radians(el)
+        direction = np.array([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)])
+        eye = target + distance * direction
+        probe = look_at(eye, target, (0.0, 1.0, 0.0), focal_px=1.0, width=width, height=height)
+        xn = probe.to_camera(pts)
+        xn = xn[:, :2] / xn[:, 2:3]
+        focal = fill * min(width / (2 * np.abs(xn[:, 0]).max()), height / (2 * np.abs(xn[:, 1]).max()))
+        out[f"az{az:g}_el{el:g}"] = look_at(eye, target, (0.0, 1.0, 0.0), focal_px=focal, width=width, height=height)
+    return out
+
+
+def bare_capture(cams: dict, silhouettes) -> Capture:
+    """A capture of views alone, the silhouettes as their masks."""
+    views = tuple(View(n, Image(np.zeros((1, 1, 1), np.float32)), c, s) for (n, c), s in zip(cams.items(), silhouettes))
+    return Capture(views, None, None, None, np.zeros((0, 3)), "", np.zeros((0, 2)))
+
+
+def errors(hull, truth, *, above: float, voxel: float, count: int = 40000) -> dict:
+    """Two-way surface distances above ``above`` (y, mm) and the share of truth outside."""
+    from hairgraph.nodes.scalp import closest_points
+    from hairgraph.nodes.shell._reference import sample_surface
+    from hairgraph.nodes.voxels import inside_mesh
+
+    a = sample_surface(hull, count, seed=0)
+    a = a[a[:, 1] > above]
+    b = sample_surface(truth, count, seed=1)
+    b = b[b[:, 1] > above]
+    to_truth = closest_points(truth, a)[2]
+    to_hull = closest_points(hull, b)[2]
+    outside = ~inside_mesh(hull, b) & (to_hull > voxel)
+    return {"hull_truth_mean": float(to_truth.mean()), "hull_truth_p95": float(np.percentile(to_truth, 95)),
+            "truth_hull_mean": float(to_hull.mean()), "truth_hull_p95": float(np.percentile(to_hull, 95)),
+            "truth_outside": float(outside.mean())}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--width", type=int, default=2592)
+    parser.add_argument("--height", type=int, default=1944)
+    parser.add_argument("--voxel", type=float, default=1.0)
+    parser.add_argument("--strands", type=int, default=8000)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--rendered", action="store_true", help="also the capture's own (rendered) hair masks")
+    parser.add_argument("--no-numpy", action="store_true", help="time the OpenCL kernel only")
+    args = parser.parse_args()
+
+    from hairgraph.nodes import _opencl
+    from hairgraph.nodes.synthetic import groom, head
+    from hairgraph.nodes.synthetic._capture import five_cameras
+    from hairgraph.nodes.synthetic._shell import hair_shell
+
+    t0 = time.perf_counter()
+    h = head().head
+    g = groom(h, count=args.strands, points=100)
+    truth = hair_shell(g.strands, h.mesh)
+    chin = min(v[1] for v in h.landmarks.values())
+    frame = frame_points(h, g.strands)
+    cams5 = five_cameras(frame, width=args.width, height=args.height)
+    print(f"scene: head {len(h.mesh.faces)} faces, {args.strands} strands, true shell {len(truth.faces)} faces "
+          f"({time.perf_counter() - t0:.0f} s); views {args.width} x {args.height}, voxels {args.voxel:g} mm")
+
+    def silhouettes(cams):
+        return [mesh_silhouette(truth, c) | mesh_silhouette(h.mesh, c) for c in cams.values()]
+
+    # ---------------------------------------------------------------- speed, 5 views
+    sil5 = silhouettes(cams5)
+    cap5 = bare_capture(cams5, sil5)
+    lo, hi = hull_bounds(list(cams5.values()), sil5)
+    origin, shape = hull_grid(lo, hi, args.voxel)
+    print(f"grid {' x '.join(map(str, shape))} = {np.prod(shape) / 1e6:.1f} M voxels")
+    backends = ["opencl"] if _opencl.available() else []
+    if not args.no_numpy:
+        backends.append("numpy")
+    occ = {}
+    for backend in backends:
+        carve = carve_opencl if backend == "opencl" else carve_numpy
+        carve(sil5, list(cams5.values()), origin, args.voxel, shape)  # warm-up: kernel build, page faults
+        carving, total = [], []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            occ[backend] = carve(sil5, list(cams5.values()), origin, args.voxel, shape)
+            carving.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            mesh, _ = visual_hull_mesh(cap5, voxel_size=args.voxel, use_head=False, backend=backend)
+            total.append(time.perf_counter() - t)
+        print(f"{backend:<7} carving {statistics.median(carving):6.2f} s, hull (bounds + carving + mesh) "
+              f"{statistics.median(total):6.2f} s (median of {args.repeats}); {len(mesh.faces)} faces")
+    if len(occ) == 2:
+        print(f"numpy and opencl occupancies equal: {np.array_equal(occ['numpy'], occ['opencl'])}")
+
+    # ---------------------------------------------------------------- error, 5 / 8 / 12 views
+    print(f"\nerror above the chin (y > {chin:.0f} mm), mm: hull->truth mean / p95, truth->hull mean / p95, "
+          f"truth outside the hull by > 1 voxel")
+    extra8 = cameras(frame, EXTRA_8, width=args.width, height=args.height)
+    extra12 = cameras(frame, EXTRA_12, width=args.width, height=args.height)
+    sets = {5: cams5, 8: {**cams5, **extra8}, 12: {**cams5, **extra12}}
+    for n, cams in sets.items():
+        sil = sil5 if n == 5 else silhouettes(cams)
+        hull, _ = visual_hull_mesh(bare_capture(cams, sil), voxel_size=args.voxel, use_head=False)
+        e = errors(hull, truth, above=chin, voxel=args.voxel)
+        print(f"{n:2d} views, true-shell masks: {e['hull_truth_mean']:5.2f} / {e['hull_truth_p95']:5.2f}   "
+              f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   {100 * e['truth_outside']:.2f}%")
+    if args.rendered:
+        from hairgraph.nodes.synthetic._capture import PHOTO_AMBIENT, PHOTO_LIGHTS, _hair_coverage
+        import dataclasses
+
+        params = {"width_mm": 0.08, "lights": PHOTO_LIGHTS, "ambient": PHOTO_AMBIENT}
+        bare = dataclasses.replace(g.strands, widths=None)
+        for n in (5, 12):
+            cams = sets[n]
+            t = time.perf_counter()
+            sil = [(_hair_coverage(bare, c, h.mesh, params, "auto", 0) > 0.5) | mesh_silhouette(h.mesh, c)
+                   for c in cams.values()]
+            hull, _ = visual_hull_mesh(bare_capture(cams, sil), voxel_size=args.voxel, use_head=False)
+            e = errors(hull, truth, above=chin, voxel=args.voxel)
+            print(f"{n:2d} views, rendered hair masks + head ({time.perf_counter() - t:.0f} s): "
+                  f"{e['hull_truth_mean']:5.2f} / {e['hull_truth_p95']:5.2f}   "
+                  f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   {100 * e['truth_outside']:.2f}%")
+
+
+if __name__ == "__main__":
+    main()
