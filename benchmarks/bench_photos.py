@@ -19,7 +19,8 @@ the first on its capture), and the first run of each case is printed on its own 
 ``--from-disk`` takes a case's capture and true groom from ``--out`` where an earlier run
 left them (``<case>/capture``, its ``truth/groom.usda``) instead of from the engine, whose
 cache misses whenever the groom's nodes change (a few minutes per case): for comparing two
-checkouts of the render and eval nodes on the same captures.
+checkouts of the render and eval nodes on the same captures; ``--metrics-out DIR`` writes each
+case's metrics dict there (``DIR/<case>.json``) to check that two checkouts score alike.
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="out/bench_photos")
     ap.add_argument("--cold", action="store_true", help="forget the photographs between runs")
     ap.add_argument("--from-disk", action="store_true", help="captures and true grooms from --out where present")
+    ap.add_argument("--metrics-out", default=None,
+                    help="write each case's metrics (the last run's) to DIR/<case>.json, to compare two checkouts")
     args = ap.parse_args(argv)
     width, height = (int(x) for x in args.size.lower().split("x"))
     hairgraph.load_plugins()
@@ -88,6 +91,11 @@ def main(argv: list[str] | None = None) -> int:
             runs.append(time.perf_counter() - t0)
             cpus.append(time.process_time() - c0)
         all_cpu += cpus
+        if args.metrics_out:
+            import json
+
+            pathlib.Path(args.metrics_out).mkdir(parents=True, exist_ok=True)
+            (pathlib.Path(args.metrics_out) / f"{case}.json").write_text(json.dumps(out.metrics, indent=1, sort_keys=True))
         o = out.metrics["overall"]
         medians[case] = statistics.median(runs)
         all_runs += runs

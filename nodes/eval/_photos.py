@@ -245,6 +245,7 @@ class _PhotoSide:
     photo: np.ndarray
     mask: np.ndarray
     orientation: tuple | None = None  # (angle, relative confidence)
+    lab: tuple | None = None  # (CIE Lab of the mask's pixels (M, 3) float64, (h, w) int32 row of each, -1 outside)
 
 
 _photo_lock = threading.Lock()
@@ -312,6 +313,26 @@ def _photo_orientation(side: _PhotoSide, s: "PhotoSettings") -> tuple[np.ndarray
         rc.setflags(write=False)
         side.orientation = (a, rc)
     return side.orientation
+
+
+def _photo_lab(side: _PhotoSide, region: np.ndarray) -> np.ndarray:
+    """CIE Lab (float64) of the photograph's pixels in ``region`` (inside the mask), from
+    the Lab of the mask's pixels made once per :class:`_PhotoSide` (per pixel, so the same
+    values as converting the region's pixels)."""
+    from skimage.color import rgb2lab
+
+    if side.lab is None:
+        index = np.full(side.mask.shape, -1, np.int32)
+        index[side.mask] = np.arange(int(side.mask.sum()), dtype=np.int32)
+        lab = rgb2lab(side.photo[side.mask].astype(np.float64))
+        lab.setflags(write=False)
+        index.setflags(write=False)
+        side.lab = (lab, index)
+    lab, index = side.lab
+    rows = index[region]
+    if len(rows) and rows.min() < 0:
+        raise ValueError("the region must lie inside the photograph's mask")
+    return lab[rows]
 
 
 def _gray(c: np.ndarray) -> np.ndarray:
@@ -418,8 +439,7 @@ def _view(capture: Capture, view, strands: Strands, head: Mesh | None, s: PhotoS
         if strands.colors is not None:
             from skimage.color import rgb2lab
 
-            metrics["colour"] = _colour_stats(rgb2lab(photo[region].astype(np.float64)),
-                                              rgb2lab(render[region].astype(np.float64)))
+            metrics["colour"] = _colour_stats(_photo_lab(side, region), rgb2lab(render[region].astype(np.float64)))
         else:
             metrics["colour"] = None
     else:

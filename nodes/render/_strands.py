@@ -449,29 +449,17 @@ def _maps_numpy(sc: _Scene) -> tuple[np.ndarray, np.ndarray]:
     return first, _deep_cumulative(_splat_opacity_numpy(sc, first))
 
 
-def _shade_numpy(sc: _Scene, first: np.ndarray, cum: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Twin of ``shade_vertices``: geo (V + 1, 4) and color (V + 1, 4) float32 (one spare
-    vertex so that i + 1 is always valid)."""
+def _project_numpy(sc: _Scene) -> np.ndarray:
+    """Twin of ``project_vertices``: geo (V + 1, 4) float32 (u, v, camera z, width px; one
+    spare vertex so that i + 1 is always valid)."""
     sp = sc.shade
     P = sc.P
     V = len(P)
     geo = np.zeros((V + 1, 4), f32)
-    color = np.zeros((V + 1, 4), f32)
     if V == 0:
-        return geo, color
+        return geo
     s = sc.strand_of[:-1].astype(np.int64)
     o0, o1 = sc.offsets[s].astype(np.int64), sc.offsets[s + 1].astype(np.int64)
-    idx = np.arange(V)
-    nxt = np.zeros_like(P)
-    has_next = idx + 1 < o1
-    nxt[has_next] = P[1:][has_next[:-1]] - P[:-1][has_next[:-1]]
-    prv = np.zeros_like(P)
-    has_prev = idx > o0
-    prv[has_prev] = P[has_prev] - P[idx[has_prev] - 1]
-    un = _unit3(nxt[:, 0], nxt[:, 1], nxt[:, 2])
-    up = _unit3(prv[:, 0], prv[:, 1], prv[:, 2])
-    T = _unit3(un[0] + up[0], un[1] + up[1], un[2] + up[2])
-
     xc = _xform(sp["R"], sp["t"], P)
     xn, yn = xc[0] / xc[2], xc[1] / xc[2]
     if sp["has_dist"]:
@@ -485,8 +473,40 @@ def _shade_numpy(sc: _Scene, first: np.ndarray, cum: np.ndarray) -> tuple[np.nda
     geo[:V, 0] = f32(sp["fx"]) * xn + f32(sp["skew"]) * yn + f32(sp["cx"])
     geo[:V, 1] = f32(sp["fy"]) * yn + f32(sp["cy"])
     geo[:V, 2] = xc[2]
-    wmm, frac = _vertex_width(sc, idx, o0, o1)
+    wmm, _ = _vertex_width(sc, np.arange(V), o0, o1)
     geo[:V, 3] = wmm * f32(sp["f_mean"]) / xc[2]
+    return geo
+
+
+def _shade_numpy(sc: _Scene, first: np.ndarray, cum: np.ndarray, only: np.ndarray | None = None,
+                 geo: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Twin of ``project_vertices`` and ``shade_vertices``: geo (V + 1, 4) and color (V + 1, 4)
+    float32 (one spare vertex so that i + 1 is always valid). ``only``: the vertices to shade
+    (bool, V or V + 1; the others' colours stay 0, as the kernel leaves them), default all;
+    ``geo``: the projection where already made."""
+    sp = sc.shade
+    V = len(sc.P)
+    geo = _project_numpy(sc) if geo is None else geo
+    color = np.zeros((V + 1, 4), f32)
+    if V == 0:
+        return geo, color
+    idx = np.arange(V) if only is None else np.flatnonzero(np.asarray(only, bool)[:V])
+    if not len(idx):
+        return geo, color
+    Pall = sc.P
+    P = Pall[idx]
+    s = sc.strand_of[idx].astype(np.int64)
+    o0, o1 = sc.offsets[s].astype(np.int64), sc.offsets[s + 1].astype(np.int64)
+    nxt = np.zeros_like(P)
+    has_next = idx + 1 < o1
+    nxt[has_next] = Pall[idx[has_next] + 1] - P[has_next]
+    prv = np.zeros_like(P)
+    has_prev = idx > o0
+    prv[has_prev] = P[has_prev] - Pall[idx[has_prev] - 1]
+    un = _unit3(nxt[:, 0], nxt[:, 1], nxt[:, 2])
+    up = _unit3(prv[:, 0], prv[:, 1], prv[:, 2])
+    T = _unit3(un[0] + up[0], un[1] + up[1], un[2] + up[2])
+    frac = (idx - o0).astype(f32) / np.maximum(o1 - o0 - 1, 1).astype(f32)
 
     eye, hc = np.asarray(sp["eye"], f32), np.asarray(sp["head_centre"], f32)
     Vd = _unit3(eye[0] - P[:, 0], eye[1] - P[:, 1], eye[2] - P[:, 2])
@@ -495,7 +515,8 @@ def _shade_numpy(sc: _Scene, first: np.ndarray, cum: np.ndarray) -> tuple[np.nda
     N = _unit3(rad[0] - rt * T[0], rad[1] - rt * T[1], rad[2] - rt * T[2])
     info = sc.strand_info[s]
     if sc.vertex_albedo is not None:
-        albedo = (sc.vertex_albedo[:, 0], sc.vertex_albedo[:, 1], sc.vertex_albedo[:, 2])
+        va = sc.vertex_albedo[idx]
+        albedo = (va[:, 0], va[:, 1], va[:, 2])
     else:
         albedo = (info[:, 0], info[:, 1], info[:, 2])
     wobble = f32(0.04) * _wave(f32(3) * frac + sc.strand_phase[s])
@@ -531,13 +552,42 @@ def _shade_numpy(sc: _Scene, first: np.ndarray, cum: np.ndarray) -> tuple[np.nda
             rgb[k] = rgb[k] + vis * (albedo[k] * kd + w1 + w2 * albedo[k])
     amb = f32(sp["ambient"]) * ambient_vis / f32(len(sc.light_cams))
     for k in range(3):
-        color[:V, k] = rgb[k] + amb * albedo[k]
+        color[idx, k] = rgb[k] + amb * albedo[k]
     return geo, color
 
 
-def _bin_numpy(sc: _Scene, geo: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+def _tile_far(head_depth: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Per screen tile, the farthest depth a fragment may have and still pass the head's
+    depth test at every pixel of the tile (max of head depth + ``DEPTH_BIAS``, float32 as
+    the compositing adds them; inf where some pixel has no head): a segment nearer than
+    that nowhere in the tile is hidden there by the head (``bin_count``)."""
+    tiles_x, tiles_y = -(-width // TILE), -(-height // TILE)
+    far = np.full((tiles_y * TILE, tiles_x * TILE), -np.inf, f32)  # pad pixels: no constraint
+    far[:height, :width] = np.asarray(head_depth, f32).reshape(height, width) + f32(DEPTH_BIAS)
+    return np.ascontiguousarray(far.reshape(tiles_y, TILE, tiles_x, TILE).max(axis=(1, 3)).ravel())
+
+
+def _segment_near(a_z: np.ndarray, b_z: np.ndarray) -> np.ndarray:
+    """Twin of ``segment_near``: min(a, b) where max <= 2 min (every fragment of the segment
+    is at least that far), else -inf (never culled)."""
+    lo, hi = np.fmin(a_z, b_z), np.fmax(a_z, b_z)
+    return np.where(hi <= f32(2) * lo, lo, f32(-np.inf)).astype(f32)
+
+
+def _used_vertices(sc: _Scene, keys: np.ndarray) -> np.ndarray:
+    """The vertices of the binned segments (bool, V + 1): the ones ``shade_vertices`` shades."""
+    used = np.zeros(len(sc.P) + 1, bool)
+    i = (keys & np.uint64(0xFFFFFFFF)).astype(np.int64)
+    used[i] = True
+    used[i + 1] = True
+    return used
+
+
+def _bin_numpy(sc: _Scene, geo: np.ndarray, tile_far: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray, int]:
     """Twin of ``bin_count``/``bin_fill``/``sort_tiles``: tile offsets (ntiles + 1,) int32
-    and the sorted keys (uint64) per tile; also tiles_x."""
+    and the sorted keys (uint64) per tile; also tiles_x. ``tile_far`` (:func:`_tile_far`):
+    segment-tile pairs hidden by the head are left out."""
     W, H = sc.width, sc.height
     tiles_x, tiles_y = -(-W // TILE), -(-H // TILE)
     ntiles = tiles_x * tiles_y
@@ -565,6 +615,9 @@ def _bin_numpy(sc: _Scene, geo: np.ndarray) -> tuple[np.ndarray, np.ndarray, int
     k = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)
     tile = (ty0[seg] + k // nx[seg]) * tiles_x + tx0[seg] + k % nx[seg]
     keys = key[seg]
+    if tile_far is not None:
+        keep = ~(_segment_near(a[:, 2], b[:, 2])[seg] > np.asarray(tile_far, f32)[tile])
+        tile, keys = tile[keep], keys[keep]
     order = np.lexsort((keys, tile))
     tile_start = np.zeros(ntiles + 1, np.int64)
     tile_start[1:] = np.cumsum(np.bincount(tile, minlength=ntiles))
@@ -724,16 +777,34 @@ def _map_visibility(sc: _Scene, first: np.ndarray, cum: np.ndarray, X: np.ndarra
     density = float(sc.shade["density"])
     ambient = np.zeros(len(X), f32)
     # skin scatters light under hair: its shadows are soft, so look up maps blurred by ~2 cells
-    soft_first = np.empty_like(first)
-    soft_cum = np.empty_like(cum)
-    for cam, off in zip(sc.light_cams, sc.map_offsets):
-        n = cam.width * cam.height
-        soft_first[off:off + n] = _min_filter(first[off:off + n].reshape(cam.height, cam.width), 5).ravel()
-        c = cum[off * (DEEP_LAYERS + 1):(off + n) * (DEEP_LAYERS + 1)].reshape(cam.height, cam.width, -1)
-        soft_cum[off * (DEEP_LAYERS + 1):(off + n) * (DEEP_LAYERS + 1)] = \
-            gaussian_filter(c, sigma=(2.0, 2.0, 0.0), mode="nearest").ravel()
-    first, cum = soft_first, soft_cum
+    # (only over the cells the points look up, plus the filters' reach: a filter's value at
+    # a cell depends on its reach alone, so the crop gives the whole map's values there)
     Xl = X + 1.5 * normals
+    soft_first = np.full_like(first, np.inf)
+    soft_cum = np.zeros_like(cum)
+    reach = int(4.0 * 2.0 + 0.5)  # gaussian_filter's radius (truncate 4, sigma 2); the minimum's is 2
+    for cam, off in zip(sc.light_cams, sc.map_offsets):
+        if not len(X):
+            break
+        q = np.einsum("ij,kj->ik", Xl, cam.R) + cam.t
+        u0 = np.clip(np.floor(cam.K[0, 0] * q[:, 0] / q[:, 2] + cam.K[0, 2]), 0, cam.width - 2)
+        v0 = np.clip(np.floor(cam.K[0, 0] * q[:, 1] / q[:, 2] + cam.K[0, 2]), 0, cam.height - 2)
+        ok = np.isfinite(u0) & np.isfinite(v0)
+        if not ok.any():
+            continue
+        r0, r1 = int(v0[ok].min()), int(v0[ok].max()) + 2  # the looked-up rows [r0, r1)
+        c0, c1 = int(u0[ok].min()), int(u0[ok].max()) + 2
+        R0, R1 = max(r0 - reach, 0), min(r1 + reach, cam.height)
+        C0, C1 = max(c0 - reach, 0), min(c1 + reach, cam.width)
+        n = cam.width * cam.height
+        f = first[off:off + n].reshape(cam.height, cam.width)
+        sf = soft_first[off:off + n].reshape(cam.height, cam.width)
+        sf[r0:r1, c0:c1] = _min_filter(f[R0:R1, C0:C1], 5)[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
+        c = cum[off * (DEEP_LAYERS + 1):(off + n) * (DEEP_LAYERS + 1)].reshape(cam.height, cam.width, -1)
+        scm = soft_cum[off * (DEEP_LAYERS + 1):(off + n) * (DEEP_LAYERS + 1)].reshape(cam.height, cam.width, -1)
+        scm[r0:r1, c0:c1] = gaussian_filter(c[R0:R1, C0:C1], sigma=(2.0, 2.0, 0.0),
+                                            mode="nearest")[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
+    first, cum = soft_first, soft_cum
     for cam, off in zip(sc.light_cams, sc.map_offsets):
         q = np.einsum("ij,kj->ik", Xl, cam.R) + cam.t
         u = cam.K[0, 0] * q[:, 0] / q[:, 2] + cam.K[0, 2]
@@ -979,8 +1050,9 @@ specular, exponents, shifts, shadow_density, shadow_cell, skin_color, background
         rgbt, first, cum, dirt = render_opencl(sc, head_depth, direction=direction)
     else:
         first, cum = _maps_numpy(sc)
-        geo, color = _shade_numpy(sc, first, cum)
-        tile_start, keys, tiles_x = _bin_numpy(sc, geo)
+        geo = _project_numpy(sc)
+        tile_start, keys, tiles_x = _bin_numpy(sc, geo, _tile_far(head_depth, sc.width, sc.height))
+        _, color = _shade_numpy(sc, first, cum, only=_used_vertices(sc, keys), geo=geo)
         rgbt = _composite_numpy(sc, geo, color, tile_start, keys, tiles_x, head_depth)
         dirt = None
         if direction:

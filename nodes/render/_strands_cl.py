@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import threading
 
 import pathlib
 
@@ -66,8 +67,20 @@ def _shade_params(sc: S._Scene) -> np.ndarray:
 def _visits(sc: S._Scene) -> tuple[np.ndarray, np.ndarray]:
     """The visiting order of the vertices (``_strands.visit_order``) and its even vertices
     (the ones the light-map splats use)."""
-    visit = sc.visit if sc.visit is not None else np.arange(len(sc.P), dtype=np.int32)
-    return visit, np.ascontiguousarray(visit[visit % 2 == 0])
+    if sc.visit is None:
+        visit = np.arange(len(sc.P), dtype=np.int32)
+        return visit, np.ascontiguousarray(visit[visit % 2 == 0])
+    with _visit_lock:  # the groom's order is shared by its views: its even part made once
+        if _visit_memo and _visit_memo[0][0] is sc.visit:
+            return sc.visit, _visit_memo[0][1]
+    even = np.ascontiguousarray(sc.visit[sc.visit % 2 == 0])
+    with _visit_lock:
+        _visit_memo[:] = [(sc.visit, even)]
+    return sc.visit, even
+
+
+_visit_lock = threading.Lock()
+_visit_memo: list = []  # [(visit order, its even vertices)]: the last groom's
 
 
 def _albedo_args(sc: S._Scene, ro) -> tuple:
@@ -90,7 +103,7 @@ def _input_buffer(queue, array):
 
 def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = None, *, direction: bool = False
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-    """All four stages on the OpenCL device. Returns (H * W, 4) float32 (r, g, b, T), the
+    """All the stages on the OpenCL device. Returns (H * W, 4) float32 (r, g, b, T), the
     deep opacity maps (first hits, cumulative coverage) for shading the head on the host,
     and, where ``direction``, the direction pass (H * W, 4) (the same sorted segments
     composited once more with the ``direction_colors`` kernel's colours; else None).
@@ -145,48 +158,63 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     cl.enqueue_copy(queue, first.view(np.int32), first_buf)
     first = S._dilate_first(sc, first)
     first_buf = ro(first)
-    layers = np.zeros(sc.map_offsets[-1] * S.DEEP_LAYERS, np.int32)
-    layers_buf = rw(layers)
+    n_cells = int(sc.map_offsets[-1])
+    layers_buf = cl.Buffer(ctx, mf.READ_WRITE, n_cells * S.DEEP_LAYERS * 4)  # (tens of MB: not copied from host)
+    cl.enqueue_fill_buffer(queue, layers_buf, np.zeros(1, np.int32), 0, n_cells * S.DEEP_LAYERS * 4)
     cl.Kernel(prog, "splat_opacity")(queue, half, None, P, even_buf, n_even, strand_of, offsets_buf, widths_buf,
                                      np.int32(has_widths), params_buf, lights, n_lights, first_buf, layers_buf)
-    cl.enqueue_copy(queue, layers, layers_buf)
-    cum = S._deep_cumulative(layers)
+    cum = np.empty(n_cells * (S.DEEP_LAYERS + 1), np.float32)
+    cum_buf = _opencl.shared_buffer(queue, cum, writable=True)
+    cl.Kernel(prog, "deep_cumulative")(queue, (n_cells,), None, layers_buf, np.int32(n_cells), cum_buf)
+    _opencl.read_back(queue, cum_buf, cum)
+    layers_buf.release()
     stage("shadow maps")
 
-    # 2. vertices
+    # 2. projection of every vertex
     geo_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
-    color_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
     cl.enqueue_fill_buffer(queue, geo_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
-    cl.enqueue_fill_buffer(queue, color_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
-    lanes = ((V + _LANES - 1) // _LANES,)
-    cl.Kernel(prog, "shade_vertices")(
-        queue, lanes, None, P, n_v, visit_buf, strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase),
-        widths_buf, np.int32(has_widths), params_buf, lights, first_buf, ro(cum), ro(sc.head_maps),
-        *_albedo_args(sc, ro), geo_buf, color_buf)
-    stage("vertices")
+    cl.Kernel(prog, "project_vertices")(queue, gsize, None, P, n_v, strand_of, offsets_buf, widths_buf,
+                                        np.int32(has_widths), params_buf, geo_buf)
 
-    # 3. binning
+    # 3. binning (less the tiles where the head hides a segment), the vertices it uses
     tiles_x, tiles_y = -(-W // S.TILE), -(-H // S.TILE)
     ntiles = tiles_x * tiles_y
+    far_buf = ro(S._tile_far(head_depth, W, H))
     counts = np.zeros(ntiles, np.int32)
     counts_buf = rw(counts)
+    used = np.zeros(V + 1, np.uint8)
+    used_buf = _opencl.shared_buffer(queue, used, writable=True)
     bin_args = (geo_buf, strand_of, n_v, np.int32(tiles_x), np.int32(tiles_y), np.int32(S.TILE),
-                np.float32(S.NEAR))
-    cl.Kernel(prog, "bin_count")(queue, gsize, None, *bin_args, counts_buf)
+                np.float32(S.NEAR), far_buf)
+    cl.Kernel(prog, "bin_count")(queue, gsize, None, *bin_args, counts_buf, used_buf)
     cl.enqueue_copy(queue, counts, counts_buf)
+    _opencl.read_back(queue, used_buf, used)
     tile_start = np.zeros(ntiles + 1, np.int64)
     tile_start[1:] = np.cumsum(counts)
     if tile_start[-1] >= 2**31:
         raise ValueError("render: more than 2^31 segment-tile pairs; split the groom")
     tile_start = tile_start.astype(np.int32)
-    keys_buf = cl.Buffer(ctx, mf.READ_WRITE, max(int(tile_start[-1]), 1) * 8)
+    n_keys = max(int(tile_start[-1]), 1)
+    keys_buf = cl.Buffer(ctx, mf.READ_WRITE, n_keys * 8)
     cl.Kernel(prog, "bin_fill")(queue, gsize, None, *bin_args, rw(tile_start[:-1]), keys_buf)
     start_buf = ro(tile_start)
     stage("binning")
-    cl.Kernel(prog, "sort_tiles")(queue, (ntiles,), (1,), start_buf, keys_buf)
+    scratch_buf = cl.Buffer(ctx, mf.READ_WRITE, n_keys * 8)
+    cl.Kernel(prog, "sort_tiles")(queue, (ntiles,), (1,), start_buf, keys_buf, scratch_buf)
     stage("sorting")
 
-    # 4. compositing
+    # 4. shading of the used vertices, in visiting order
+    color_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
+    cl.enqueue_fill_buffer(queue, color_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
+    shade = np.ascontiguousarray(visit[used[visit] != 0])
+    if len(shade):
+        cl.Kernel(prog, "shade_vertices")(
+            queue, ((len(shade) + _LANES - 1) // _LANES,), None, P, n_v, ro(shade), np.int32(len(shade)),
+            strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase), params_buf, lights, first_buf,
+            cum_buf, ro(sc.head_maps), *_albedo_args(sc, ro), color_buf)
+    stage("vertices")
+
+    # 5. compositing
     depth_buf = ro(head_depth.astype(np.float32))
     out = np.empty((W * H, 4), np.float32)
     out_buf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
@@ -211,10 +239,11 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     return out, first, cum, dirs
 
 
-def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
+def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray, shade: np.ndarray | None = None):
     """The map and vertex stages alone on OpenCL, the vertex stage from the given maps:
-    raw first-hit maps, opacity layers (from the given ``first``), geo and color (V + 1, 4).
-    For comparing each kernel with its NumPy twin."""
+    raw first-hit maps, opacity layers (from the given ``first``), geo and color (V + 1, 4)
+    (``shade``: the vertices to shade, int32, default all in visiting order; the others'
+    colours stay 0). For comparing each kernel with its NumPy twin."""
     import pyopencl as cl
 
     queue = _opencl.get_queue()
@@ -231,12 +260,19 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
     color_buf = rw(color)
     has_widths = sc.widths is not None
     visit, visit_even = _visits(sc)
-    cl.Kernel(prog, "shade_vertices")(
-        queue, ((V + _LANES - 1) // _LANES,), None, ro(sc.P.ravel()), np.int32(V), ro(visit), ro(sc.strand_of),
-        ro(sc.offsets),
-        ro(sc.strand_info), ro(sc.strand_phase), ro(sc.widths if has_widths else np.zeros(1, np.float32)),
-        np.int32(has_widths), ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(cum), ro(sc.head_maps),
-        *_albedo_args(sc, ro), geo_buf, color_buf)
+    if shade is None:
+        shade = visit
+    cl.Kernel(prog, "project_vertices")(
+        queue, (V,), None, ro(sc.P.ravel()), np.int32(V), ro(sc.strand_of), ro(sc.offsets),
+        ro(sc.widths if has_widths else np.zeros(1, np.float32)), np.int32(has_widths), ro(_shade_params(sc)),
+        geo_buf)
+    shade = np.ascontiguousarray(shade, np.int32)
+    if len(shade):
+        cl.Kernel(prog, "shade_vertices")(
+            queue, ((len(shade) + _LANES - 1) // _LANES,), None, ro(sc.P.ravel()), np.int32(V), ro(shade),
+            np.int32(len(shade)), ro(sc.strand_of), ro(sc.offsets), ro(sc.strand_info), ro(sc.strand_phase),
+            ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(cum), ro(sc.head_maps),
+            *_albedo_args(sc, ro), color_buf)
     cl.enqueue_copy(queue, geo, geo_buf)
     cl.enqueue_copy(queue, color, color_buf)
     raw = np.full(sc.map_offsets[-1], np.inf, np.float32)
@@ -256,3 +292,40 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray):
     cl.enqueue_copy(queue, layers, layers_buf)
     queue.finish()
     return raw, layers, geo, color
+
+
+def cumulative_opencl(layers: np.ndarray) -> np.ndarray:
+    """The ``deep_cumulative`` kernel on the given opacity layers (for comparing it with
+    ``_deep_cumulative``)."""
+    import pyopencl as cl
+
+    queue = _opencl.get_queue()
+    prog = _program(1)
+    n_cells = len(layers) // S.DEEP_LAYERS
+    cum = np.empty(max(n_cells, 1) * (S.DEEP_LAYERS + 1), np.float32)
+    buf = _opencl.shared_buffer(queue, cum, writable=True)
+    if n_cells:
+        cl.Kernel(prog, "deep_cumulative")(queue, (n_cells,), None, _opencl.buffer(queue, np.ascontiguousarray(
+            layers, np.int32)), np.int32(n_cells), buf)
+    _opencl.read_back(queue, buf, cum)
+    return cum[:n_cells * (S.DEEP_LAYERS + 1)]
+
+
+def sort_opencl(tile_start: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The ``sort_tiles`` kernel on keys grouped by ``tile_start`` (int32, ntiles + 1): each
+    tile's keys ascending (for comparing it with a sort on the host)."""
+    import pyopencl as cl
+
+    queue = _opencl.get_queue()
+    prog = _program(1)
+    keys = np.ascontiguousarray(keys, np.uint64).copy()
+    if len(keys) == 0:
+        return keys
+    buf = _opencl.buffer(queue, keys, writable=True)
+    scratch = cl.Buffer(queue.context, cl.mem_flags.READ_WRITE, keys.nbytes)
+    ntiles = len(tile_start) - 1
+    cl.Kernel(prog, "sort_tiles")(queue, (ntiles,), (1,), _opencl.buffer(queue, np.asarray(tile_start, np.int32)),
+                                  buf, scratch)
+    cl.enqueue_copy(queue, keys, buf)
+    queue.finish()
+    return keys

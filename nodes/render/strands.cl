@@ -6,11 +6,13 @@
 //   splat_opacity     per vertex: its hair's area seen from the light, added (fixed point,
 //                     order independent) to the depth layer below the first hit it lies in:
 //                     a deep opacity map (Yuksel & Keyser 2008)
-//   shade_vertices    per vertex: camera projection, projected width, Kajiya-Kay shading
+//   project_vertices  per vertex: camera projection, projected width
 //   bin_count / bin_fill
 //                     per segment: the screen tiles it touches (counts, then keys
-//                     depth bits << 32 | vertex, in arbitrary order)
-//   sort_tiles        per tile: heapsort of its keys (unique, so the order is deterministic)
+//                     depth bits << 32 | vertex, in arbitrary order), less the tiles where
+//                     the head hides it; the vertices of the binned segments are marked used
+//   shade_vertices    per used vertex: Kajiya-Kay shading
+//   sort_tiles        per tile: merge sort of its keys (unique, so the order is deterministic)
 //   composite_tiles   per tile: coverage and front-to-back compositing
 //   direction_colors  per vertex: the unit image-space tangent as a colour (the direction
 //                     pass composites it through composite_tiles once more)
@@ -174,6 +176,21 @@ __kernel void splat_opacity(__global const float *P, __global const int *visit, 
     }
 }
 
+// Per cell: the exclusive prefix sums of its layers' fixed-point coverage and the total, as
+// float (the twin of _deep_cumulative: an integer sum, rounded once to float, times a power
+// of two)
+__kernel void deep_cumulative(__global const int *layers, const int n_cells, __global float *cum)
+{
+    const int c = get_global_id(0);
+    if (c >= n_cells) return;
+    long acc = 0;
+    cum[(long)c * (DEEP_LAYERS + 1)] = 0.0f;
+    for (int k = 0; k < DEEP_LAYERS; ++k) {
+        acc += layers[(long)c * DEEP_LAYERS + k];
+        cum[(long)c * (DEEP_LAYERS + 1) + k + 1] = (float)acc * (1.0f / DEEP_SCALE);
+    }
+}
+
 // ---- 8-wide versions for the light loop of shade_vertices: the same operations in the same
 // order as the scalar ones (so the results are identical), written on float8 because the
 // work-item loop does not vectorise by itself here
@@ -226,13 +243,43 @@ static inline float hair_optical(__global const float *first, __global const flo
     return hit ? inside : 0.0f;
 }
 
+// Per vertex: the projection through the camera (with OpenCV distortion) and the projected
+// width: geo = (u, v, camera z, width px). Every vertex (binning needs them all).
+__kernel void project_vertices(__global const float *restrict P, const int n_vertices,
+                               __global const int *restrict strand_of, __global const int *restrict offsets,
+                               __global const float *restrict widths, const int has_widths,
+                               __constant const shade_params_t *restrict sp, __global float4 *restrict geo)
+{
+    const int i = get_global_id(0);
+    if (i >= n_vertices) return;
+    const int s = strand_of[i];
+    const int o0 = offsets[s], o1 = offsets[s + 1];
+    const float3 p = vload3(i, P);
+    const float3 xc = xform(sp->R, sp->t, p);
+    float xn = xc.x / xc.z, yn = xc.y / xc.z;
+    if (sp->has_dist) {
+        const float k1 = sp->dist[0], k2 = sp->dist[1], p1 = sp->dist[2], p2 = sp->dist[3], k3 = sp->dist[4];
+        const float r2 = xn * xn + yn * yn;
+        const float radial = 1.0f + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
+        const float xd = xn * radial + 2.0f * p1 * xn * yn + p2 * (r2 + 2.0f * xn * xn);
+        const float yd = yn * radial + p1 * (r2 + 2.0f * yn * yn) + 2.0f * p2 * xn * yn;
+        xn = xd;
+        yn = yd;
+    }
+    const float u = sp->fx * xn + sp->skew * yn + sp->cx;
+    const float v = sp->fy * yn + sp->cy;
+    const float wmm = vertex_width(sp, widths, has_widths, i, o0, o1);
+    geo[i] = (float4)(u, v, xc.z, wmm * sp->f_mean / xc.z);
+}
+
+// Per vertex of ``visit`` (the vertices some binned segment uses, in visiting order; the
+// others' colours are never read): Kajiya-Kay shading.
 __kernel void shade_vertices(__global const float *restrict P, const int n_vertices,
-                             __global const int *restrict visit,            // the vertices in visiting order
+                             __global const int *restrict visit,            // the vertices to shade, in visiting order
+                             const int n_visit,
                              __global const int *restrict strand_of, __global const int *restrict offsets,
                              __global const float4 *restrict strand_info,   // albedo rgb, shift jitter
                              __global const float *restrict strand_phase,
-                             __global const float *restrict widths,         // per vertex mm, or NULL-sized
-                             const int has_widths,
                              __constant const shade_params_t *restrict sp,
                              __constant const light_cam_t *restrict lights,
                              __global const float *restrict first,          // filtered first-hit maps
@@ -240,7 +287,7 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
                              __global const float *restrict head_maps,      // head depth maps, inf = none
                              __global const float4 *restrict vertex_albedo, // per vertex rgb, or NULL-sized
                              const int has_vertex_albedo,
-                             __global float4 *restrict geo, __global float4 *restrict color)
+                             __global float4 *restrict color)
 {
     // LANES consecutive vertices of the visiting order per work-item (strands grouped by
     // where they grow, so that the light-map lookups of neighbouring work-items hit the
@@ -252,7 +299,7 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
     float Nx[LANES], Ny[LANES], Nz[LANES], T1x[LANES], T1y[LANES], T1z[LANES], T2x[LANES], T2y[LANES], T2z[LANES];
     float Ar[LANES], Ag[LANES], Ab[LANES];
     for (int k = 0; k < LANES; ++k) {
-        const int i = visit[min(i0 + k, n_vertices - 1)];   // tail lanes repeat the last vertex, unstored
+        const int i = visit[min(i0 + k, n_visit - 1)];   // tail lanes repeat the last vertex, unstored
         I[k] = i;
         const int s = strand_of[i];
         const int o0 = offsets[s], o1 = offsets[s + 1];
@@ -264,23 +311,7 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
         const float3 un = unit3(nxt), up = unit3(prv);
         const float3 T = unit3((float3)(un.x + up.x, un.y + up.y, un.z + up.z));
 
-        // projection through the camera, with OpenCV distortion
-        const float3 xc = xform(sp->R, sp->t, p);
-        float xn = xc.x / xc.z, yn = xc.y / xc.z;
-        if (sp->has_dist) {
-            const float k1 = sp->dist[0], k2 = sp->dist[1], p1 = sp->dist[2], p2 = sp->dist[3], k3 = sp->dist[4];
-            const float r2 = xn * xn + yn * yn;
-            const float radial = 1.0f + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
-            const float xd = xn * radial + 2.0f * p1 * xn * yn + p2 * (r2 + 2.0f * xn * xn);
-            const float yd = yn * radial + p1 * (r2 + 2.0f * yn * yn) + 2.0f * p2 * xn * yn;
-            xn = xd;
-            yn = yd;
-        }
-        const float u = sp->fx * xn + sp->skew * yn + sp->cx;
-        const float v = sp->fy * yn + sp->cy;
         const float frac = (float)(i - o0) / (float)max(o1 - o0 - 1, 1);
-        const float wmm = vertex_width(sp, widths, has_widths, i, o0, o1);
-        if (i0 + k < n_vertices) geo[i] = (float4)(u, v, xc.z, wmm * sp->f_mean / xc.z);
 
         // shading frame: V toward the eye, N the tube's mean normal (radial from the head
         // centre, made perpendicular to T), T1 / T2 the shifted tangents of the two highlights
@@ -379,7 +410,7 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
     vstore8(r, 0, R_);
     vstore8(g, 0, G_);
     vstore8(bl, 0, B_);
-    for (int k = 0; k < LANES && i0 + k < n_vertices; ++k)
+    for (int k = 0; k < LANES && i0 + k < n_visit; ++k)
         color[I[k]] = (float4)(R_[k], G_[k], B_[k], 0.0f);
 }
 
@@ -414,67 +445,101 @@ static inline int segment_tiles(__global const float4 *geo, __global const int *
     return 1;
 }
 
+// The depth beyond which segment (i, i + 1) is hidden by the head in a tile whose farthest
+// visible depth (head depth + depth bias, inf where a pixel has no head) is tile_far: every
+// fragment's z = a + t (b - a), t in [0, 1), is at least min(a, b) where b - a is exact
+// (Sterbenz: max <= 2 min), so min(a, b) > tile_far fails every pixel's depth test. Culling
+// those segment-tile pairs leaves the image as it is.
+static inline float segment_near(__global const float4 *geo, int i)
+{
+    const float za = geo[i].z, zb = geo[i + 1].z;
+    const float lo = fmin(za, zb), hi = fmax(za, zb);
+    return hi <= 2.0f * lo ? lo : -INFINITY;
+}
+
+// counts per tile; used[i], used[i + 1] = 1 for a segment binned in some tile (the vertices
+// shade_vertices shades)
 __kernel void bin_count(__global const float4 *geo, __global const int *strand_of, const int n_segments,
                         const int tiles_x, const int tiles_y, const int tile_size, const float near,
-                        __global int *counts)
+                        __global const float *tile_far, __global int *counts, __global uchar *used)
 {
     const int i = get_global_id(0);
     if (i >= n_segments) return;
     int tx0, ty0, tx1, ty1;
     if (!segment_tiles(geo, strand_of, i, tiles_x, tiles_y, tile_size, near, &tx0, &ty0, &tx1, &ty1)) return;
+    const float zn = segment_near(geo, i);
+    int any = 0;
     for (int ty = ty0; ty <= ty1; ++ty)
-        for (int tx = tx0; tx <= tx1; ++tx)
+        for (int tx = tx0; tx <= tx1; ++tx) {
+            if (zn > tile_far[ty * tiles_x + tx]) continue;
             atomic_inc(&counts[ty * tiles_x + tx]);
+            any = 1;
+        }
+    if (any) {
+        used[i] = 1;
+        used[i + 1] = 1;
+    }
 }
 
 __kernel void bin_fill(__global const float4 *geo, __global const int *strand_of, const int n_segments,
                        const int tiles_x, const int tiles_y, const int tile_size, const float near,
-                       __global int *cursor, __global ulong *keys)
+                       __global const float *tile_far, __global int *cursor, __global ulong *keys)
 {
     const int i = get_global_id(0);
     if (i >= n_segments) return;
     int tx0, ty0, tx1, ty1;
     if (!segment_tiles(geo, strand_of, i, tiles_x, tiles_y, tile_size, near, &tx0, &ty0, &tx1, &ty1)) return;
+    const float zn = segment_near(geo, i);
     const float mid = 0.5f * (geo[i].z + geo[i + 1].z);
     const ulong key = ((ulong)as_uint(mid) << 32) | (ulong)(uint)i;
     for (int ty = ty0; ty <= ty1; ++ty)
-        for (int tx = tx0; tx <= tx1; ++tx)
+        for (int tx = tx0; tx <= tx1; ++tx) {
+            if (zn > tile_far[ty * tiles_x + tx]) continue;
             keys[atomic_inc(&cursor[ty * tiles_x + tx])] = key;
+        }
 }
 
-__kernel void sort_tiles(__global const int *tile_start, __global ulong *keys)
+#define SORT_RUN 16
+
+// per tile: its keys ascending (unique keys, so any correct sort gives the same order):
+// insertion sort of runs of SORT_RUN keys, then bottom-up merges between keys and scratch
+// (sequential passes: a third of heapsort's time on a CPU device)
+__kernel void sort_tiles(__global const int *tile_start, __global ulong *keys, __global ulong *scratch)
 {
     const int tile = get_global_id(0);
     __global ulong *a = keys + tile_start[tile];
+    __global ulong *b = scratch + tile_start[tile];
     const int n = tile_start[tile + 1] - tile_start[tile];
-    // heapsort, ascending
-    for (int start = n / 2 - 1; start >= 0; --start) {
-        int root = start;
-        const ulong v = a[root];
-        for (;;) {
-            int child = 2 * root + 1;
-            if (child >= n) break;
-            if (child + 1 < n && a[child + 1] > a[child]) ++child;
-            if (a[child] <= v) break;
-            a[root] = a[child];
-            root = child;
+    for (int r0 = 0; r0 < n; r0 += SORT_RUN) {
+        const int r1 = min(r0 + SORT_RUN, n);
+        for (int i = r0 + 1; i < r1; ++i) {
+            const ulong v = a[i];
+            int j = i - 1;
+            while (j >= r0 && a[j] > v) {
+                a[j + 1] = a[j];
+                --j;
+            }
+            a[j + 1] = v;
         }
-        a[root] = v;
     }
-    for (int end = n - 1; end > 0; --end) {
-        const ulong v = a[end];
-        a[end] = a[0];
-        int root = 0;
-        for (;;) {
-            int child = 2 * root + 1;
-            if (child >= end) break;
-            if (child + 1 < end && a[child + 1] > a[child]) ++child;
-            if (a[child] <= v) break;
-            a[root] = a[child];
-            root = child;
+    __global ulong *src = a, *dst = b;
+    for (int width = SORT_RUN; width < n; width *= 2) {
+        for (int lo = 0; lo < n; lo += 2 * width) {
+            const int mid = min(lo + width, n), hi = min(lo + 2 * width, n);
+            int i = lo, j = mid, k = lo;
+            while (i < mid && j < hi) {
+                const ulong x = src[i], y = src[j];
+                if (x <= y) { dst[k++] = x; ++i; } else { dst[k++] = y; ++j; }
+            }
+            while (i < mid) dst[k++] = src[i++];
+            while (j < hi) dst[k++] = src[j++];
         }
-        a[root] = v;
+        __global ulong *t = src;
+        src = dst;
+        dst = t;
     }
+    if (src != a)
+        for (int i = 0; i < n; ++i) a[i] = src[i];
 }
 
 // The compositing of one tile; with ``two`` a second colour per vertex (color2) is composited
