@@ -95,10 +95,11 @@ def errors(hull, truth, *, above: float, voxel: float, count: int = 40000) -> di
     b = b[b[:, 1] > above]
     to_truth = closest_points(truth, a)[2]
     to_hull = closest_points(hull, b)[2]
-    outside = ~inside_mesh(hull, b) & (to_hull > voxel)
+    out = ~inside_mesh(hull, b)
     return {"hull_truth_mean": float(to_truth.mean()), "hull_truth_p95": float(np.percentile(to_truth, 95)),
             "truth_hull_mean": float(to_hull.mean()), "truth_hull_p95": float(np.percentile(to_hull, 95)),
-            "truth_outside": float(outside.mean())}
+            "truth_outside": float((out & (to_hull > voxel)).mean()),
+            "truth_outside_4mm": float((out & (to_hull > 4.0)).mean())}
 
 
 def main() -> None:
@@ -158,7 +159,7 @@ def main() -> None:
 
     # ---------------------------------------------------------------- error, 5 / 8 / 12 views
     print(f"\nerror above the chin (y > {chin:.0f} mm), mm: hull->truth mean / p95, truth->hull mean / p95, "
-          f"truth outside the hull by > 1 voxel")
+          f"truth outside the hull by > 1 voxel / by > 4 mm")
     extra8 = cameras(frame, EXTRA_8, width=args.width, height=args.height)
     extra12 = cameras(frame, EXTRA_12, width=args.width, height=args.height)
     sets = {5: cams5, 8: {**cams5, **extra8}, 12: {**cams5, **extra12}}
@@ -167,7 +168,8 @@ def main() -> None:
         hull, _ = visual_hull_mesh(bare_capture(cams, sil), voxel_size=args.voxel, use_head=False)
         e = errors(hull, truth, above=chin, voxel=args.voxel)
         print(f"{n:2d} views, true-shell masks: {e['hull_truth_mean']:5.2f} / {e['hull_truth_p95']:5.2f}   "
-              f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   {100 * e['truth_outside']:.2f}%")
+              f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   {100 * e['truth_outside']:.2f}% / "
+              f"{100 * e['truth_outside_4mm']:.2f}%")
     if args.rendered:
         from hairgraph.nodes.synthetic._capture import PHOTO_AMBIENT, PHOTO_LIGHTS, _hair_coverage
         import dataclasses
@@ -183,7 +185,8 @@ def main() -> None:
             e = errors(hull, truth, above=chin, voxel=args.voxel)
             print(f"{n:2d} views, rendered hair masks + head ({time.perf_counter() - t:.0f} s): "
                   f"{e['hull_truth_mean']:5.2f} / {e['hull_truth_p95']:5.2f}   "
-                  f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   {100 * e['truth_outside']:.2f}%")
+                  f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   {100 * e['truth_outside']:.2f}% / "
+                  f"{100 * e['truth_outside_4mm']:.2f}%")
 
 
 if __name__ == "__main__":

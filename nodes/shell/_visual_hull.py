@@ -32,7 +32,7 @@ from hairgraph import NodeError
 
 from ..types import Camera, Capture, Mesh
 
-__all__ = ["HullGrid", "view_silhouettes", "mesh_silhouette", "hull_bounds", "hull_grid", "carve_numpy",
+__all__ = ["HullGrid", "view_silhouettes", "mesh_silhouette", "hull_bounds", "hull_grid", "classify_blocks", "carve_numpy",
            "carve_opencl", "carve", "hull_mesh", "visual_hull_mesh", "is_watertight"]
 
 #: per-view camera constants passed to the kernel (see visual_hull.cl)
@@ -147,8 +147,6 @@ def _normalised_rectangle(camera: Camera, sil: np.ndarray, margin_px: float) -> 
     """The bounding rectangle of a silhouette's pixels, in undistorted normalised camera
     coordinates (x0, x1, y0, y1), grown by ``margin_px`` (and the rectangle's edges sampled
     every pixel, so that distortion bends no part of the silhouette out of it)."""
-    from ..types import _undistort
-
     rows = np.flatnonzero(sil.any(axis=1))
     cols = np.flatnonzero(sil.any(axis=0))
     u0, u1 = cols[0] - margin_px, cols[-1] + margin_px
@@ -158,10 +156,9 @@ def _normalised_rectangle(camera: Camera, sil: np.ndarray, margin_px: float) -> 
     us, vs = np.linspace(u0, u1, nu), np.linspace(v0, v1, nv)
     edge = np.vstack([np.c_[us, np.full(nu, v0)], np.c_[us, np.full(nu, v1)],
                       np.c_[np.full(nv, u0), vs], np.c_[np.full(nv, u1), vs]])
-    K = camera.K
-    y = (edge[:, 1] - K[1, 2]) / K[1, 1]
-    x = (edge[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
-    xn = _undistort(np.c_[x, y], camera.dist)
+    _, d = camera.rays(edge)  # undistorted, world directions
+    dc = d @ camera.R.T
+    xn = dc[:, :2] / dc[:, 2:3]
     return float(xn[:, 0].min()), float(xn[:, 0].max()), float(xn[:, 1].min()), float(xn[:, 1].max())
 
 
@@ -285,41 +282,129 @@ def _project_keep(a, b, c, q, mask: np.ndarray) -> np.ndarray:
     return keep
 
 
-def carve_numpy(silhouettes, cameras, origin, edge: float, shape, *, slab_voxels: int = 1 << 21) -> np.ndarray:
+def classify_blocks(silhouettes, cameras, origin, edge: float, shape, *, block: int = 4,
+                    margin_px: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
+    """Blocks of ``block``^3 voxels that every view keeps whole, and blocks some view carves
+    whole: (full, empty), each (bx, by, bz) bool.
+
+    A block's voxel centres lie in the box between its lattice corners (voxel ``block * b``
+    to ``block * (b + 1)`` on each axis); where all eight corners are in front of a camera,
+    the box projects inside the rectangle of its corners' pixels (grown by ``margin_px``,
+    float64 :meth:`~hairgraph.nodes.types.Camera.project`). No silhouette pixel of the
+    rectangle inside the frame: the view carves the whole block; the rectangle inside the
+    frame and all silhouette: the view keeps it whole. Blocks neither full nor empty are
+    carved voxel by voxel. The margin covers the float32 rounding of the voxel test and
+    the bending of straight lines by lens distortion across a block (with a calibration
+    whose distortion stays monotonic over the frame).
+    """
+    nb = tuple(-(-n // block) for n in shape)
+    axes = [origin[a] + edge * block * np.arange(nb[a] + 1, dtype=np.float64) for a in range(3)]
+    lattice = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    full = np.ones(nb, bool)
+    empty = np.zeros(nb, bool)
+    corners = [(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)]
+
+    def over_corners(values, reduce):
+        g = values.reshape(nb[0] + 1, nb[1] + 1, nb[2] + 1)
+        parts = [g[a:a + nb[0], b:b + nb[1], c:c + nb[2]] for a, b, c in corners]
+        return reduce.reduce(np.stack(parts), axis=0)
+
+    for cam, sil in zip(cameras, silhouettes):
+        h, w = sil.shape
+        z = cam.to_camera(lattice)[:, 2]
+        with np.errstate(all="ignore"):
+            uv = cam.project(lattice)
+        front = over_corners(z > 1.0, np.logical_and) & over_corners(np.all(np.isfinite(uv), axis=1),
+                                                                        np.logical_and)
+        u0 = np.floor(over_corners(uv[:, 0], np.fmin) - margin_px + 0.5)
+        u1 = np.floor(over_corners(uv[:, 0], np.fmax) + margin_px + 0.5)
+        v0 = np.floor(over_corners(uv[:, 1], np.fmin) - margin_px + 0.5)
+        v1 = np.floor(over_corners(uv[:, 1], np.fmax) + margin_px + 0.5)
+        inside = front & (u0 >= 0) & (u1 <= w - 1) & (v0 >= 0) & (v1 <= h - 1)
+        c0 = np.clip(np.nan_to_num(u0, nan=0), 0, w).astype(np.int64)
+        c1 = np.clip(np.nan_to_num(u1, nan=-1), -1, w - 1).astype(np.int64) + 1
+        r0 = np.clip(np.nan_to_num(v0, nan=0), 0, h).astype(np.int64)
+        r1 = np.clip(np.nan_to_num(v1, nan=-1), -1, h - 1).astype(np.int64) + 1
+        c1, r1 = np.maximum(c1, c0), np.maximum(r1, r0)
+        area = (r1 - r0) * (c1 - c0)
+        # a summed-area table over the silhouette's bounding rectangle (outside it: no pixel)
+        rows, cols = np.flatnonzero(sil.any(axis=1)), np.flatnonzero(sil.any(axis=0))
+        ra, rb, ca, cb = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        table = np.zeros((rb - ra + 1, cb - ca + 1), np.int32)
+        np.cumsum(np.cumsum(sil[ra:rb, ca:cb], axis=0, dtype=np.int32), axis=1, out=table[1:, 1:])
+        r0, r1 = np.clip(r0 - ra, 0, rb - ra), np.clip(r1 - ra, 0, rb - ra)
+        c0, c1 = np.clip(c0 - ca, 0, cb - ca), np.clip(c1 - ca, 0, cb - ca)
+        count = (table[r1, c1].astype(np.int64) - table[r0, c1] - table[r1, c0] + table[r0, c0])
+        empty |= front & (count == 0)
+        full &= inside & (count == area)
+    full &= ~empty
+    return full, empty
+
+
+def _block_voxels(mask: np.ndarray, block: int, shape) -> np.ndarray:
+    """Flat indices (int64, ascending) of the grid voxels in the blocks ``mask`` marks."""
+    nx, ny, nz = shape
+    b = np.argwhere(mask)
+    off = np.indices((block,) * 3).reshape(3, -1).T
+    v = (b[:, None, :] * block + off[None, :, :]).reshape(-1, 3)
+    v = v[(v[:, 0] < nx) & (v[:, 1] < ny) & (v[:, 2] < nz)]
+    return np.sort((v[:, 0] * ny + v[:, 1]) * nz + v[:, 2])
+
+
+def _fill_blocks(occ: np.ndarray, full: np.ndarray, block: int) -> None:
+    nx, ny, nz = occ.shape
+    up = np.repeat(np.repeat(np.repeat(full, block, 0), block, 1), block, 2)
+    occ |= up[:nx, :ny, :nz]
+
+
+def carve_numpy(silhouettes, cameras, origin, edge: float, shape, *, block: int = 4,
+                chunk_voxels: int = 1 << 21) -> np.ndarray:
     """The NumPy reference of the carving: occupancy (nx, ny, nz) bool.
 
     A voxel is kept when its centre projects in front of each camera, inside its frame,
     onto a True pixel of its silhouette (the pixel whose centre is nearest, in float32 as
-    visual_hull.cl computes it). Works through slabs of about ``slab_voxels`` voxels,
-    projecting only the voxels every earlier view kept.
+    visual_hull.cl computes it). With ``block`` > 1, :func:`classify_blocks` first settles
+    the blocks every view keeps whole or some view carves whole, and only the others are
+    tested voxel by voxel (the same voxels come out: ``block=0`` tests every voxel). Works
+    through chunks of ``chunk_voxels`` voxels, projecting in each view only the voxels
+    every earlier view kept.
 
     Examples
     --------
     >>> occ = carve_numpy(sil, cams, origin, 1.0, shape)  # doctest: +SKIP
     """
     nx, ny, nz = shape
-    A, B, C = _tables(cameras, np.asarray(origin, np.float64), edge, shape)
+    origin = np.asarray(origin, np.float64)
+    A, B, C = _tables(cameras, origin, edge, shape)
     Q = [_camera_constants(c) for c in cameras]
     masks = [np.ascontiguousarray(s, bool) for s in silhouettes]
     occ = np.zeros(shape, bool)
-    plane = ny * nz
-    step = max(1, slab_voxels // max(plane, 1))
-    for i0 in range(0, nx, step):
-        i1 = min(nx, i0 + step)
-        alive = np.arange((i1 - i0) * plane, dtype=np.int64)
+    flat = occ.reshape(-1)
+    if block > 1:
+        full, empty = classify_blocks(masks, cameras, origin, edge, shape, block=block)
+        _fill_blocks(occ, full, block)
+        todo = _block_voxels(~full & ~empty, block, shape)
+    else:
+        todo = None
+    n = len(todo) if todo is not None else flat.size
+    for s0 in range(0, n, chunk_voxels):
+        alive = todo[s0:s0 + chunk_voxels] if todo is not None else np.arange(s0, min(n, s0 + chunk_voxels))
         for v in range(len(cameras)):
             if not len(alive):
                 break
-            i = alive // plane + i0
+            i = alive // (ny * nz)
             j = (alive // nz) % ny
             k = alive % nz
             alive = alive[_project_keep(A[v][i], B[v][j], C[v][k], Q[v], masks[v])]
-        occ.reshape(nx, plane)[i0:i1].reshape(-1)[alive] = True
+        flat[alive] = True
     return occ
 
 
-def carve_opencl(silhouettes, cameras, origin, edge: float, shape) -> np.ndarray:
-    """The OpenCL kernel of the carving (visual_hull.cl), equal to :func:`carve_numpy`."""
+def carve_opencl(silhouettes, cameras, origin, edge: float, shape, *, block: int = 0) -> np.ndarray:
+    """The OpenCL kernel of the carving (visual_hull.cl), equal to :func:`carve_numpy`:
+    one work-item per voxel (``block=0``, the default: on 2 CPU cores the kernel tests
+    25 M voxels in less time than the block test takes), or per voxel the block test
+    (:func:`classify_blocks`) left open (``block`` > 1)."""
     import pyopencl as cl
 
     from .. import _opencl
@@ -329,28 +414,45 @@ def carve_opencl(silhouettes, cameras, origin, edge: float, shape) -> np.ndarray
         raise NodeError("shell.visual_hull: backend 'opencl' requested but no OpenCL device is available",
                         input="backend")
     nx, ny, nz = shape
-    A, B, C = _tables(cameras, np.asarray(origin, np.float64), edge, shape)
+    origin = np.asarray(origin, np.float64)
+    A, B, C = _tables(cameras, origin, edge, shape)
     Q = np.stack([_camera_constants(c) for c in cameras]).astype(np.float32)
     sizes = [s.size for s in silhouettes]
     offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.uint64)
     masks = np.concatenate([np.ascontiguousarray(s, np.uint8).reshape(-1) for s in silhouettes])
     src = pathlib.Path(__file__).with_name("visual_hull.cl").read_text()
     prog = _opencl.build_program(src, ("-cl-fp32-correctly-rounded-divide-sqrt",))
-    out = np.zeros(shape, np.uint8)
+    occ = np.zeros(shape, np.uint8)
+    if block > 1:
+        full, empty = classify_blocks(silhouettes, cameras, origin, edge, shape, block=block)
+        todo = _block_voxels(~full & ~empty, block, shape).astype(np.uint32 if occ.size < 2 ** 32 else np.uint64)
+    else:
+        full, todo = None, None
     bufs = [_opencl.buffer(queue, x) for x in (A, B, C, Q)]
     mbuf = _opencl.shared_buffer(queue, masks)
     obuf = _opencl.buffer(queue, offsets)
-    dst = _opencl.shared_buffer(queue, out, writable=True)
-    kernel = cl.Kernel(prog, "carve")
-    kernel.set_args(*bufs, mbuf, obuf, np.int32(len(cameras)), np.int32(nx), np.int32(ny), np.int32(nz), dst)
-    cl.enqueue_nd_range_kernel(queue, kernel, (nz, ny, nx), None)
-    _opencl.read_back(queue, dst, out)
-    return out.view(bool)
+    dst = _opencl.shared_buffer(queue, occ, writable=True)
+    common = (np.int32(len(cameras)), np.int32(nx), np.int32(ny), np.int32(nz))
+    if todo is None:
+        kernel = cl.Kernel(prog, "carve")
+        kernel.set_args(*bufs, mbuf, obuf, *common, dst)
+        cl.enqueue_nd_range_kernel(queue, kernel, (nz, ny, nx), None)
+    elif len(todo):
+        kernel = cl.Kernel(prog, "carve_list" if todo.dtype == np.uint32 else "carve_list64")
+        ibuf = _opencl.buffer(queue, todo)
+        kernel.set_args(*bufs, mbuf, obuf, *common, ibuf, np.uint64(len(todo)), dst)
+        cl.enqueue_nd_range_kernel(queue, kernel, (len(todo),), None)
+    _opencl.read_back(queue, dst, occ)
+    out = occ.view(bool)
+    if full is not None:
+        _fill_blocks(out, full, block)
+    return out
 
 
 def carve(silhouettes, cameras, origin, edge: float, shape, *, backend: str = "auto") -> np.ndarray:
-    """Occupancy by :func:`carve_opencl` or :func:`carve_numpy` (``backend``: auto, numpy,
-    opencl; auto takes OpenCL where a device exists)."""
+    """Occupancy by :func:`carve_opencl` (every voxel) or :func:`carve_numpy` (blocks of
+    4^3 first), which keep the same voxels (``backend``: auto, numpy, opencl; auto takes
+    OpenCL where a device exists)."""
     from .._opencl import resolve_backend
 
     if resolve_backend(backend, "shell.visual_hull") == "opencl":
@@ -470,7 +572,7 @@ def visual_hull_mesh(capture: Capture, *, voxel_size: float = 1.0, use_head: boo
     origin, shape = hull_grid(lo, hi, voxel_size)
     n = int(np.prod(shape, dtype=np.int64))
     if check_memory is not None:
-        check_memory(n * 6.0, what=f"a visual hull grid of {' x '.join(map(str, shape))} voxels of {voxel_size:g} mm")
+        check_memory(n * 10.0, what=f"a visual hull grid of {' x '.join(map(str, shape))} voxels of {voxel_size:g} mm")
     if log is not None:
         log.info("visual hull: %d views, grid %s at %g mm over [%s] - [%s] mm", len(views),
                  " x ".join(map(str, shape)), voxel_size, ", ".join(f"{x:.0f}" for x in lo),

@@ -13,16 +13,12 @@
 // per view: fx, s, cx, fy, cy, k1, k2, k3, p1, 2 p1, p2, 2 p2, width, height, distorted, pad
 #define CAM_FLOATS 16
 
-__kernel void carve(__global const float *A, __global const float *B, __global const float *C,
-                    __global const float *cams, __global const uchar *masks, __global const ulong *mask_offset,
-                    const int nviews, const int nx, const int ny, const int nz, __global uchar *out)
+// Whether voxel (i, j, k) projects onto a silhouette pixel of every view.
+inline uchar keep_voxel(__global const float *A, __global const float *B, __global const float *C,
+                        __global const float *cams, __global const uchar *masks, __global const ulong *mask_offset,
+                        const int nviews, const int nx, const int ny, const int nz, const int i, const int j,
+                        const int k)
 {
-    const int k = get_global_id(0);
-    const int j = get_global_id(1);
-    const int i = get_global_id(2);
-    if (k >= nz || j >= ny || i >= nx)
-        return;
-    uchar keep = 1;
     for (int v = 0; v < nviews; ++v) {
         __global const float *a = A + ((size_t)v * nx + i) * 3;
         __global const float *b = B + ((size_t)v * ny + j) * 3;
@@ -31,10 +27,8 @@ __kernel void carve(__global const float *A, __global const float *B, __global c
         const float x0 = (a[0] + b[0]) + c[0];
         const float x1 = (a[1] + b[1]) + c[1];
         const float x2 = (a[2] + b[2]) + c[2];
-        if (!(x2 > 0.0f)) {
-            keep = 0;
-            break;
-        }
+        if (!(x2 > 0.0f))
+            return 0;
         float x = x0 / x2;
         float y = x1 / x2;
         if (q[14] != 0.0f) {
@@ -50,15 +44,43 @@ __kernel void carve(__global const float *A, __global const float *B, __global c
         const float w = q[3] * y + q[4];
         const float fu = floor(u + 0.5f);
         const float fv = floor(w + 0.5f);
-        if (!(fu >= 0.0f && fu < q[12] && fv >= 0.0f && fv < q[13])) {
-            keep = 0;
-            break;
-        }
+        if (!(fu >= 0.0f && fu < q[12] && fv >= 0.0f && fv < q[13]))
+            return 0;
         const size_t width = (size_t)q[12];
-        if (!masks[mask_offset[v] + (size_t)fv * width + (size_t)fu]) {
-            keep = 0;
-            break;
-        }
+        if (!masks[mask_offset[v] + (size_t)fv * width + (size_t)fu])
+            return 0;
     }
-    out[((size_t)i * ny + j) * nz + k] = keep;
+    return 1;
 }
+
+// Every voxel of the grid: global size (nz, ny, nx).
+__kernel void carve(__global const float *A, __global const float *B, __global const float *C,
+                    __global const float *cams, __global const uchar *masks, __global const ulong *mask_offset,
+                    const int nviews, const int nx, const int ny, const int nz, __global uchar *out)
+{
+    const int k = get_global_id(0);
+    const int j = get_global_id(1);
+    const int i = get_global_id(2);
+    if (k >= nz || j >= ny || i >= nx)
+        return;
+    out[((size_t)i * ny + j) * nz + k] = keep_voxel(A, B, C, cams, masks, mask_offset, nviews, nx, ny, nz, i, j, k);
+}
+
+// The voxels of a list of flat indices (i * ny + j) * nz + k: those the block test left open.
+#define CARVE_LIST(NAME, INDEX)                                                                         \
+__kernel void NAME(__global const float *A, __global const float *B, __global const float *C,          \
+                   __global const float *cams, __global const uchar *masks,                              \
+                   __global const ulong *mask_offset, const int nviews, const int nx, const int ny,      \
+                   const int nz, __global const INDEX *index, const ulong count, __global uchar *out)    \
+{                                                                                                        \
+    const size_t g = get_global_id(0);                                                                   \
+    if (g >= count)                                                                                      \
+        return;                                                                                          \
+    const ulong f = index[g];                                                                            \
+    const int k = (int)(f % (ulong)nz);                                                                  \
+    const int j = (int)((f / (ulong)nz) % (ulong)ny);                                                    \
+    const int i = (int)(f / ((ulong)nz * (ulong)ny));                                                    \
+    out[f] = keep_voxel(A, B, C, cams, masks, mask_offset, nviews, nx, ny, nz, i, j, k);                \
+}
+CARVE_LIST(carve_list, uint)
+CARVE_LIST(carve_list64, ulong)

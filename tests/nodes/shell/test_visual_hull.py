@@ -14,8 +14,8 @@ from hairgraph.nodes.camera import look_at
 from hairgraph.nodes.capture import write_capture
 from hairgraph.nodes.mesh import clean_mesh
 from hairgraph.nodes.shell import visual_hull, visual_hull_mesh
-from hairgraph.nodes.shell._visual_hull import (carve_numpy, carve_opencl, hull_bounds, hull_grid, is_watertight,
-                                                mesh_silhouette)
+from hairgraph.nodes.shell._visual_hull import (carve_numpy, carve_opencl, classify_blocks, hull_bounds, hull_grid,
+                                                is_watertight, mesh_silhouette)
 from hairgraph.nodes.types import Capture, Image, View
 
 from meshes import uv_sphere
@@ -58,10 +58,9 @@ def sphere_views(sphere):
 # --------------------------------------------------------------------------- carving
 
 
-@pytest.mark.skipif(not _opencl.available(), reason="no OpenCL device")
-def test_numpy_and_opencl_keep_the_same_voxels(sphere_views):
-    """Bit-equal occupancy, on masks full of decision boundaries (the sphere's silhouette
-    with random holes) and a grid reaching outside the frames and behind a close camera."""
+def hard_case(sphere_views):
+    """Masks full of decision boundaries (the sphere's silhouettes with random holes) and
+    a grid reaching outside the frames and behind a close, distorted, wide-angle camera."""
     cams, sil = sphere_views
     rng = np.random.default_rng(5)
     masks = [s & (rng.random(s.shape) > 0.1) for s in sil]
@@ -71,10 +70,33 @@ def test_numpy_and_opencl_keep_the_same_voxels(sphere_views):
     cams = {**cams, "close": close}
     masks.append(rng.random((H, W)) > 0.05)
     origin, shape = CENTER - 150.0, (61, 57, 63)  # 5 mm voxels, well past every frame
-    a = carve_numpy(masks, list(cams.values()), origin, 5.0, shape, slab_voxels=10000)
+    return masks, cams, close, origin, shape
+
+
+def test_block_test_keeps_the_voxels_of_the_voxel_test(sphere_views):
+    masks, cams, close, origin, shape = hard_case(sphere_views)
+    flat = carve_numpy(masks, list(cams.values()), origin, 5.0, shape, block=0, chunk_voxels=10000)
+    for block in (2, 4, 5):
+        np.testing.assert_array_equal(carve_numpy(masks, list(cams.values()), origin, 5.0, shape, block=block), flat)
+    # without the holes most blocks are settled whole
+    cams5, sil = sphere_views
+    origin5, shape5 = hull_grid(*hull_bounds(list(cams5.values()), sil), 2.0)
+    full, empty = classify_blocks(sil, list(cams5.values()), origin5, 2.0, shape5)
+    assert full.sum() > 0.25 * full.size and empty.sum() > 0.25 * full.size
+    np.testing.assert_array_equal(carve_numpy(sil, list(cams5.values()), origin5, 2.0, shape5),
+                                  carve_numpy(sil, list(cams5.values()), origin5, 2.0, shape5, block=0))
+
+
+@pytest.mark.skipif(not _opencl.available(), reason="no OpenCL device")
+def test_numpy_and_opencl_keep_the_same_voxels(sphere_views):
+    """Bit-equal occupancy, every voxel tested or the block test first, in both backends."""
+    masks, cams, close, origin, shape = hard_case(sphere_views)
+    a = carve_numpy(masks, list(cams.values()), origin, 5.0, shape, block=0, chunk_voxels=10000)
     b = carve_opencl(masks, list(cams.values()), origin, 5.0, shape)
     assert a.dtype == b.dtype == bool and a.shape == b.shape == shape
     np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(carve_opencl(masks, list(cams.values()), origin, 5.0, shape, block=4), a)
+    np.testing.assert_array_equal(carve_numpy(masks, list(cams.values()), origin, 5.0, shape), a)
     assert 100 < a.sum() < a.size // 4
     # the grid does hold voxels behind the close camera and outside the frames: carved
     centres = origin + np.indices(shape).reshape(3, -1).T * 5.0
