@@ -22,7 +22,7 @@ Masks:
   above 0.5, as ``synthetic.capture`` makes them) united with the head's projection, as
   ``shell.visual_hull`` forms them: hair masks follow the strands, the true shell stays 3
   mm outside them and bridges the gaps between strands (8 mm closing), so this hull lies
-  inside the truth in places.
+  inside the truth in places; printed as they are and grown by 3 mm (``grow``).
 
 Errors are distances in mm between 40,000 points spread over each surface and the other
 surface, above the chin (the frames cut the neck: below the chin the hull stops where the
@@ -111,6 +111,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--rendered", action="store_true", help="also the capture's own (rendered) hair masks")
     parser.add_argument("--no-numpy", action="store_true", help="time the OpenCL kernel only")
+    parser.add_argument("--no-errors", action="store_true", help="timings only")
     args = parser.parse_args()
 
     from hairgraph.nodes import _opencl
@@ -136,7 +137,10 @@ def main() -> None:
     cap5 = bare_capture(cams5, sil5)
     lo, hi = hull_bounds(list(cams5.values()), sil5)
     origin, shape = hull_grid(lo, hi, args.voxel)
-    print(f"grid {' x '.join(map(str, shape))} = {np.prod(shape) / 1e6:.1f} M voxels")
+    import os
+
+    print(f"grid {' x '.join(map(str, shape))} = {np.prod(shape) / 1e6:.1f} M voxels; {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.1f} (timings are wall clock: a loaded machine slows them)")
     backends = ["opencl"] if _opencl.available() else []
     if not args.no_numpy:
         backends.append("numpy")
@@ -144,18 +148,22 @@ def main() -> None:
     for backend in backends:
         carve = carve_opencl if backend == "opencl" else carve_numpy
         carve(sil5, list(cams5.values()), origin, args.voxel, shape)  # warm-up: kernel build, page faults
-        carving, total = [], []
+        carving, total, cpu = [], [], []
         for _ in range(args.repeats):
             t = time.perf_counter()
             occ[backend] = carve(sil5, list(cams5.values()), origin, args.voxel, shape)
             carving.append(time.perf_counter() - t)
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             mesh, _ = visual_hull_mesh(cap5, voxel_size=args.voxel, use_head=False, backend=backend)
             total.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c)
         print(f"{backend:<7} carving {statistics.median(carving):6.2f} s, hull (bounds + carving + mesh) "
-              f"{statistics.median(total):6.2f} s (median of {args.repeats}); {len(mesh.faces)} faces")
+              f"{statistics.median(total):6.2f} s wall, {statistics.median(cpu):6.2f} s CPU (medians of "
+              f"{args.repeats}); {len(mesh.faces)} faces")
     if len(occ) == 2:
         print(f"numpy and opencl occupancies equal: {np.array_equal(occ['numpy'], occ['opencl'])}")
+    if args.no_errors:
+        return
 
     # ---------------------------------------------------------------- error, 5 / 8 / 12 views
     print(f"\nerror above the chin (y > {chin:.0f} mm), mm: hull->truth mean / p95, truth->hull mean / p95, "
@@ -181,12 +189,13 @@ def main() -> None:
             t = time.perf_counter()
             sil = [(_hair_coverage(bare, c, h.mesh, params, "auto", 0) > 0.5) | mesh_silhouette(h.mesh, c)
                    for c in cams.values()]
-            hull, _ = visual_hull_mesh(bare_capture(cams, sil), voxel_size=args.voxel, use_head=False)
-            e = errors(hull, truth, above=chin, voxel=args.voxel)
-            print(f"{n:2d} views, rendered hair masks + head ({time.perf_counter() - t:.0f} s): "
-                  f"{e['hull_truth_mean']:5.2f} / {e['hull_truth_p95']:5.2f}   "
-                  f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   {100 * e['truth_outside']:.2f}% / "
-                  f"{100 * e['truth_outside_4mm']:.2f}%")
+            for grow in (0.0, 3.0):
+                hull, _ = visual_hull_mesh(bare_capture(cams, sil), voxel_size=args.voxel, use_head=False, grow=grow)
+                e = errors(hull, truth, above=chin, voxel=args.voxel)
+                print(f"{n:2d} views, rendered hair masks + head, grow {grow:g} mm ({time.perf_counter() - t:.0f} s): "
+                      f"{e['hull_truth_mean']:5.2f} / {e['hull_truth_p95']:5.2f}   "
+                      f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   "
+                      f"{100 * e['truth_outside']:.2f}% / {100 * e['truth_outside_4mm']:.2f}%")
 
 
 if __name__ == "__main__":

@@ -133,7 +133,8 @@ def from_traces(capture: Capture, *, method: Literal["poisson", "sections"] = "p
 
 @node("shell.visual_hull", version=1)
 def visual_hull(capture: Capture, *, voxel_size: Annotated[float, Range(0.25, 20.0)] = 1.0,
-                use_head: bool = True, blur: Annotated[float, Range(0.0, 4.0)] = 1.0,
+                use_head: bool = True, grow: Annotated[float, Range(0.0, 20.0)] = 0.0,
+                blur: Annotated[float, Range(0.0, 4.0)] = 1.0,
                 smooth: Annotated[int, Range(0, 200)] = 10, mesh_step: Annotated[int, Range(1, 4)] = 2,
                 backend: Literal["auto", "numpy", "opencl"] = "auto", ctx: Context) -> Mesh:
     """The hair-and-head volume carved from every view's silhouette: a closed shell from
@@ -149,6 +150,11 @@ def visual_hull(capture: Capture, *, voxel_size: Annotated[float, Range(0.25, 20
     use_head : bool
         Where a view has no ``head_mask`` and the capture has a head mesh, unite the hair
         mask with the head's projection (synthetic captures have hair masks and a head).
+    grow : float
+        Dilate every silhouette by this much (mm at the subject) before carving: for masks
+        that follow the strands more tightly than the shell should (a synthetic capture's
+        true shell lies 3 mm outside its hair and bridges the gaps between strands), or to
+        forgive a little calibration error. 0: the masks as they are.
     blur : float
         Gaussian sigma (voxels) on the occupancy before meshing (0: the voxel staircase).
     smooth : int
@@ -189,8 +195,8 @@ def visual_hull(capture: Capture, *, voxel_size: Annotated[float, Range(0.25, 20
     """
     from ._visual_hull import visual_hull_mesh
 
-    mesh, grid = visual_hull_mesh(capture, voxel_size=voxel_size, use_head=use_head, blur=blur, smooth=smooth,
-                                  mesh_step=mesh_step, backend=backend, log=ctx.log,
+    mesh, grid = visual_hull_mesh(capture, voxel_size=voxel_size, use_head=use_head, grow=grow, blur=blur,
+                                  smooth=smooth, mesh_step=mesh_step, backend=backend, log=ctx.log,
                                   check_memory=lambda n, what: ctx.check_memory(n, what=what, input="voxel_size"))
     ctx.log.info("visual hull: %d vertices, %d faces", len(mesh.vertices), len(mesh.faces))
     return mesh

@@ -10,6 +10,9 @@ Steps (:func:`visual_hull_mesh`):
    is in front of every camera and inside every frame, up to the margin.
 3. **Carving** (:func:`carve_numpy`, :func:`carve_opencl`, bit-equal): a voxel is kept when
    its centre projects onto a silhouette pixel (the nearest pixel centre) of *every* view.
+   Blocks of 4^3 voxels that every view keeps whole, or some view carves whole, are
+   settled first from their corners' pixel rectangles (:func:`classify_blocks`), with the
+   same result; the rest are tested voxel by voxel.
    A voxel behind a camera or outside a view's frame is carved: a view vouches only for
    what it sees, so the hull is the part of the common field of view that every silhouette
    covers (a view that crops the subject crops the hull).
@@ -32,7 +35,7 @@ from hairgraph import NodeError
 
 from ..types import Camera, Capture, Mesh
 
-__all__ = ["HullGrid", "view_silhouettes", "mesh_silhouette", "hull_bounds", "hull_grid", "classify_blocks", "carve_numpy",
+__all__ = ["HullGrid", "view_silhouettes", "mesh_silhouette", "grow_silhouettes", "hull_bounds", "hull_grid", "classify_blocks", "carve_numpy",
            "carve_opencl", "carve", "hull_mesh", "visual_hull_mesh", "is_watertight"]
 
 #: per-view camera constants passed to the kernel (see visual_hull.cl)
@@ -299,7 +302,6 @@ def classify_blocks(silhouettes, cameras, origin, edge: float, shape, *, block: 
     """
     nb = tuple(-(-n // block) for n in shape)
     axes = [origin[a] + edge * block * np.arange(nb[a] + 1, dtype=np.float64) for a in range(3)]
-    lattice = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     full = np.ones(nb, bool)
     empty = np.zeros(nb, bool)
     corners = [(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)]
@@ -311,15 +313,13 @@ def classify_blocks(silhouettes, cameras, origin, edge: float, shape, *, block: 
 
     for cam, sil in zip(cameras, silhouettes):
         h, w = sil.shape
-        z = cam.to_camera(lattice)[:, 2]
-        with np.errstate(all="ignore"):
-            uv = cam.project(lattice)
-        front = over_corners(z > 1.0, np.logical_and) & over_corners(np.all(np.isfinite(uv), axis=1),
+        u, v, z = _project_lattice(cam, axes)
+        front = over_corners(z > 1.0, np.logical_and) & over_corners(np.isfinite(u) & np.isfinite(v),
                                                                         np.logical_and)
-        u0 = np.floor(over_corners(uv[:, 0], np.fmin) - margin_px + 0.5)
-        u1 = np.floor(over_corners(uv[:, 0], np.fmax) + margin_px + 0.5)
-        v0 = np.floor(over_corners(uv[:, 1], np.fmin) - margin_px + 0.5)
-        v1 = np.floor(over_corners(uv[:, 1], np.fmax) + margin_px + 0.5)
+        u0 = np.floor(over_corners(u, np.fmin) - margin_px + 0.5)
+        u1 = np.floor(over_corners(u, np.fmax) + margin_px + 0.5)
+        v0 = np.floor(over_corners(v, np.fmin) - margin_px + 0.5)
+        v1 = np.floor(over_corners(v, np.fmax) + margin_px + 0.5)
         inside = front & (u0 >= 0) & (u1 <= w - 1) & (v0 >= 0) & (v1 <= h - 1)
         c0 = np.clip(np.nan_to_num(u0, nan=0), 0, w).astype(np.int64)
         c1 = np.clip(np.nan_to_num(u1, nan=-1), -1, w - 1).astype(np.int64) + 1
@@ -339,6 +339,33 @@ def classify_blocks(silhouettes, cameras, origin, edge: float, shape, *, block: 
         full &= inside & (count == area)
     full &= ~empty
     return full, empty
+
+
+def _project_lattice(camera: Camera, axes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixels (u, v) and depth z (float64, flat) of the lattice ``axes[0] x axes[1] x
+    axes[2]`` (ij order), as :meth:`Camera.project` computes them, by broadcasting per axis
+    (no matrix product: BLAS threads only cost time on a busy machine here)."""
+    R, t = camera.R, camera.t
+    xc = [(R[r, 0] * axes[0])[:, None, None] + (R[r, 1] * axes[1])[None, :, None]
+          + (R[r, 2] * axes[2] + t[r])[None, None, :] for r in range(3)]
+    with np.errstate(all="ignore"):
+        x, y = (xc[0] / xc[2]).reshape(-1), (xc[1] / xc[2]).reshape(-1)
+        d = np.zeros(5)
+        dist = np.asarray(camera.dist, np.float64).reshape(-1)
+        d[:len(dist)] = dist
+        if np.any(d):
+            k1, k2, p1, p2, k3 = d
+            r2 = x * x + y * y
+            radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
+            x, y = (x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
+                    y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
+        K = camera.K
+        u = K[0, 0] * x + K[0, 1] * y + K[0, 2]
+        v = K[1, 1] * y + K[1, 2]
+    z = xc[2].reshape(-1)
+    u[~(z > 0)] = np.nan
+    v[~(z > 0)] = np.nan
+    return u, v, z
 
 
 def _block_voxels(mask: np.ndarray, block: int, shape) -> np.ndarray:
@@ -400,11 +427,11 @@ def carve_numpy(silhouettes, cameras, origin, edge: float, shape, *, block: int 
     return occ
 
 
-def carve_opencl(silhouettes, cameras, origin, edge: float, shape, *, block: int = 0) -> np.ndarray:
+def carve_opencl(silhouettes, cameras, origin, edge: float, shape, *, block: int = 4) -> np.ndarray:
     """The OpenCL kernel of the carving (visual_hull.cl), equal to :func:`carve_numpy`:
-    one work-item per voxel (``block=0``, the default: on 2 CPU cores the kernel tests
-    25 M voxels in less time than the block test takes), or per voxel the block test
-    (:func:`classify_blocks`) left open (``block`` > 1)."""
+    one work-item per voxel the block test (:func:`classify_blocks`) left open (``block``
+    > 1; on the 25 M voxel grid of benchmarks/bench_visual_hull.py about 2.5 times faster
+    than testing them all), or per voxel of the grid (``block=0``)."""
     import pyopencl as cl
 
     from .. import _opencl
@@ -450,9 +477,9 @@ def carve_opencl(silhouettes, cameras, origin, edge: float, shape, *, block: int
 
 
 def carve(silhouettes, cameras, origin, edge: float, shape, *, backend: str = "auto") -> np.ndarray:
-    """Occupancy by :func:`carve_opencl` (every voxel) or :func:`carve_numpy` (blocks of
-    4^3 first), which keep the same voxels (``backend``: auto, numpy, opencl; auto takes
-    OpenCL where a device exists)."""
+    """Occupancy by :func:`carve_opencl` or :func:`carve_numpy` (both with the block test
+    of 4^3 voxels first), which keep the same voxels (``backend``: auto, numpy, opencl;
+    auto takes OpenCL where a device exists)."""
     from .._opencl import resolve_backend
 
     if resolve_backend(backend, "shell.visual_hull") == "opencl":
@@ -550,12 +577,30 @@ def hull_mesh(grid: HullGrid, *, blur: float = 1.0, smooth: int = 10, mesh_step:
     return mesh_from_arrays(verts, faces.astype(np.int32))
 
 
-def visual_hull_mesh(capture: Capture, *, voxel_size: float = 1.0, use_head: bool = True, blur: float = 1.0,
-                     smooth: int = 10, mesh_step: int = 2, backend: str = "auto", silhouettes=None,
-                     log=None, check_memory=None) -> tuple[Mesh, HullGrid]:
+def grow_silhouettes(silhouettes, cameras, center, grow_mm: float) -> list[np.ndarray]:
+    """Each silhouette dilated by ``grow_mm`` at the subject: a disc of ``grow_mm * fx / z``
+    pixels, z the depth of ``center`` in that view (OpenCV ``dilate``)."""
+    import cv2
+
+    out = []
+    for sil, cam in zip(silhouettes, cameras):
+        z = float(cam.to_camera(np.asarray(center, np.float64)[None])[0, 2])
+        r = int(round(grow_mm * cam.K[0, 0] / max(z, 1e-6)))
+        if r < 1:
+            out.append(sil)
+            continue
+        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        out.append(cv2.dilate(np.ascontiguousarray(sil, np.uint8), disc).astype(bool))
+    return out
+
+
+def visual_hull_mesh(capture: Capture, *, voxel_size: float = 1.0, use_head: bool = True, grow: float = 0.0,
+                     blur: float = 1.0, smooth: int = 10, mesh_step: int = 2, backend: str = "auto",
+                     silhouettes=None, log=None, check_memory=None) -> tuple[Mesh, HullGrid]:
     """The visual hull of a capture: (mesh, carved grid). See ``shell.visual_hull``.
 
-    ``silhouettes`` (one (H, W) bool array per view) replaces :func:`view_silhouettes`.
+    ``silhouettes`` (one (H, W) bool array per view) replaces :func:`view_silhouettes`;
+    ``grow`` (mm) dilates them first (:func:`grow_silhouettes`, about the bounds' centre).
     ``check_memory(nbytes, what=...)`` is called before the grid is allocated.
 
     Examples
@@ -569,6 +614,9 @@ def visual_hull_mesh(capture: Capture, *, voxel_size: float = 1.0, use_head: boo
         silhouettes = view_silhouettes(capture, use_head=use_head, log=log)
     cams = [v.camera for v in views]
     lo, hi = hull_bounds(cams, silhouettes, names=[v.name for v in views])
+    if grow > 0:
+        silhouettes = grow_silhouettes(silhouettes, cams, 0.5 * (lo + hi), grow)
+        lo, hi = hull_bounds(cams, silhouettes, names=[v.name for v in views])
     origin, shape = hull_grid(lo, hi, voxel_size)
     n = int(np.prod(shape, dtype=np.int64))
     if check_memory is not None:

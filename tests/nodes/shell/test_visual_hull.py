@@ -92,10 +92,10 @@ def test_numpy_and_opencl_keep_the_same_voxels(sphere_views):
     """Bit-equal occupancy, every voxel tested or the block test first, in both backends."""
     masks, cams, close, origin, shape = hard_case(sphere_views)
     a = carve_numpy(masks, list(cams.values()), origin, 5.0, shape, block=0, chunk_voxels=10000)
-    b = carve_opencl(masks, list(cams.values()), origin, 5.0, shape)
+    b = carve_opencl(masks, list(cams.values()), origin, 5.0, shape, block=0)
     assert a.dtype == b.dtype == bool and a.shape == b.shape == shape
     np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(carve_opencl(masks, list(cams.values()), origin, 5.0, shape, block=4), a)
+    np.testing.assert_array_equal(carve_opencl(masks, list(cams.values()), origin, 5.0, shape), a)
     np.testing.assert_array_equal(carve_numpy(masks, list(cams.values()), origin, 5.0, shape), a)
     assert 100 < a.sum() < a.size // 4
     # the grid does hold voxels behind the close camera and outside the frames: carved
@@ -137,6 +137,14 @@ def test_sphere_hull_is_watertight_outward_and_between_sphere_and_tricylinder(sp
     assert r.min() > RADIUS - 2.0 and r.max() < 1.03 * np.sqrt(1.5) * RADIUS + 2.0
     n = mesh.normals[np.argmax(mesh.vertices[:, 1])]
     assert n[1] > 0.9  # outward normals: up at the top
+
+
+def test_grow_dilates_the_silhouettes_by_millimetres_at_the_subject(sphere_views):
+    cams, sil = sphere_views
+    mesh = visual_hull(views_capture(cams, sil), voxel_size=2.0, grow=5.0)
+    r = np.linalg.norm(mesh.vertices - CENTER, axis=1)
+    # a sphere 5 mm larger (to a pixel, 1.7 mm here, and the voxel)
+    assert r.min() > RADIUS + 5.0 - 3.0 and r.max() < 1.03 * np.sqrt(1.5) * (RADIUS + 5.0) + 3.0
 
 
 def test_is_watertight_catches_holes_and_flips():
