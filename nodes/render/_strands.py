@@ -781,7 +781,8 @@ def _map_visibility(sc: _Scene, first: np.ndarray, cum: np.ndarray, X: np.ndarra
     # a cell depends on its reach alone, so the crop gives the whole map's values there)
     Xl = X + 1.5 * normals
     soft_first = np.full_like(first, np.inf)
-    soft_cum = np.zeros_like(cum)
+    cum = cum.reshape(-1, DEEP_LAYERS + 1)  # (cells, layers + 1), flat or a view of the device's records
+    soft_cum = np.zeros(len(cum) * (DEEP_LAYERS + 1), f32)
     reach = int(4.0 * 2.0 + 0.5)  # gaussian_filter's radius (truncate 4, sigma 2); the minimum's is 2
     for cam, off in zip(sc.light_cams, sc.map_offsets):
         if not len(X):
@@ -800,7 +801,7 @@ def _map_visibility(sc: _Scene, first: np.ndarray, cum: np.ndarray, X: np.ndarra
         f = first[off:off + n].reshape(cam.height, cam.width)
         sf = soft_first[off:off + n].reshape(cam.height, cam.width)
         sf[r0:r1, c0:c1] = _min_filter(f[R0:R1, C0:C1], 5)[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
-        c = cum[off * (DEEP_LAYERS + 1):(off + n) * (DEEP_LAYERS + 1)].reshape(cam.height, cam.width, -1)
+        c = cum[off:off + n].reshape(cam.height, cam.width, -1)
         scm = soft_cum[off * (DEEP_LAYERS + 1):(off + n) * (DEEP_LAYERS + 1)].reshape(cam.height, cam.width, -1)
         scm[r0:r1, c0:c1] = gaussian_filter(c[R0:R1, C0:C1], sigma=(2.0, 2.0, 0.0),
                                             mode="nearest")[r0 - R0:r1 - R0, c0 - C0:c1 - C0]

@@ -25,6 +25,20 @@ _SHADE = np.dtype([("R", "<f4", 9), ("t", "<f4", 3), ("fx", "<f4"), ("fy", "<f4"
 
 
 _LANES = 8  # vertices per work-item of shade_vertices (LANES in strands.cl)
+_MAP_RECORD = 16  # floats per light-map cell record of shade_vertices (MAP_RECORD in strands.cl)
+assert S.DEEP_LAYERS + 3 <= _MAP_RECORD
+
+
+def map_records(first: np.ndarray, cum: np.ndarray, head_maps: np.ndarray) -> np.ndarray:
+    """The light-map cell records ``shade_vertices`` reads (the ``map_records`` kernel writes
+    them on the device): per cell the first hit, the head's depth and the DEEP_LAYERS + 1 prefix
+    sums, padded to _MAP_RECORD floats (one 64-byte cache line per lookup)."""
+    n = len(first)
+    rec = np.zeros((n, _MAP_RECORD), np.float32)
+    rec[:, 0] = first
+    rec[:, 1] = head_maps
+    rec[:, 2:S.DEEP_LAYERS + 3] = np.asarray(cum, np.float32).reshape(n, S.DEEP_LAYERS + 1)
+    return rec.ravel()
 
 
 def _program(n_lights: int):
@@ -104,7 +118,8 @@ def _input_buffer(queue, array):
 def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = None, *, direction: bool = False
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """All the stages on the OpenCL device. Returns (H * W, 4) float32 (r, g, b, T), the
-    deep opacity maps (first hits, cumulative coverage) for shading the head on the host,
+    deep opacity maps (first hits; cumulative coverage, (cells, DEEP_LAYERS + 1) float32, a
+    view of the light-map records ``shade_vertices`` reads) for shading the head on the host,
     and, where ``direction``, the direction pass (H * W, 4) (the same sorted segments
     composited once more with the ``direction_colors`` kernel's colours; else None).
     ``timings``, when given, receives the wall time of each stage (s), waiting for the
@@ -156,6 +171,7 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     first_buf = rw(first.view(np.int32))
     cl.Kernel(prog, "splat_first")(queue, half, None, P, even_buf, n_even, lights, n_lights, first_buf)
     cl.enqueue_copy(queue, first.view(np.int32), first_buf)
+    stage("first hits")
     first = S._dilate_first(sc, first)
     first_buf = ro(first)
     n_cells = int(sc.map_offsets[-1])
@@ -163,10 +179,13 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     cl.enqueue_fill_buffer(queue, layers_buf, np.zeros(1, np.int32), 0, n_cells * S.DEEP_LAYERS * 4)
     cl.Kernel(prog, "splat_opacity")(queue, half, None, P, even_buf, n_even, strand_of, offsets_buf, widths_buf,
                                      np.int32(has_widths), params_buf, lights, n_lights, first_buf, layers_buf)
-    cum = np.empty(n_cells * (S.DEEP_LAYERS + 1), np.float32)
-    cum_buf = _opencl.shared_buffer(queue, cum, writable=True)
-    cl.Kernel(prog, "deep_cumulative")(queue, (n_cells,), None, layers_buf, np.int32(n_cells), cum_buf)
-    _opencl.read_back(queue, cum_buf, cum)
+    stage("opacity")
+    records = np.empty((n_cells, _MAP_RECORD), np.float32)
+    records_buf = _opencl.shared_buffer(queue, records, writable=True)
+    cl.Kernel(prog, "map_records")(queue, (n_cells,), None, layers_buf, np.int32(n_cells), first_buf,
+                                   ro(sc.head_maps), records_buf)
+    _opencl.read_back(queue, records_buf, records)
+    cum = records[:, 2:S.DEEP_LAYERS + 3]  # (cells, DEEP_LAYERS + 1), a view of the records
     layers_buf.release()
     stage("shadow maps")
 
@@ -175,6 +194,7 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     cl.enqueue_fill_buffer(queue, geo_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
     cl.Kernel(prog, "project_vertices")(queue, gsize, None, P, n_v, strand_of, offsets_buf, widths_buf,
                                         np.int32(has_widths), params_buf, geo_buf)
+    stage("projection")
 
     # 3. binning (less the tiles where the head hides a segment), the vertices it uses
     tiles_x, tiles_y = -(-W // S.TILE), -(-H // S.TILE)
@@ -189,6 +209,7 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     cl.Kernel(prog, "bin_count")(queue, gsize, None, *bin_args, counts_buf, used_buf)
     cl.enqueue_copy(queue, counts, counts_buf)
     _opencl.read_back(queue, used_buf, used)
+    stage("bin count")
     tile_start = np.zeros(ntiles + 1, np.int64)
     tile_start[1:] = np.cumsum(counts)
     if tile_start[-1] >= 2**31:
@@ -207,11 +228,12 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     color_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
     cl.enqueue_fill_buffer(queue, color_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
     shade = np.ascontiguousarray(visit[used[visit] != 0])
+    stage("shading list")
     if len(shade):
         cl.Kernel(prog, "shade_vertices")(
             queue, ((len(shade) + _LANES - 1) // _LANES,), None, P, n_v, ro(shade), np.int32(len(shade)),
-            strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase), params_buf, lights, first_buf,
-            cum_buf, ro(sc.head_maps), *_albedo_args(sc, ro), color_buf)
+            strand_of, offsets_buf, ro(sc.strand_info), ro(sc.strand_phase), params_buf, lights, records_buf,
+            *_albedo_args(sc, ro), color_buf)
     stage("vertices")
 
     # 5. compositing
@@ -271,7 +293,7 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray, shade: np.nd
         cl.Kernel(prog, "shade_vertices")(
             queue, ((len(shade) + _LANES - 1) // _LANES,), None, ro(sc.P.ravel()), np.int32(V), ro(shade),
             np.int32(len(shade)), ro(sc.strand_of), ro(sc.offsets), ro(sc.strand_info), ro(sc.strand_phase),
-            ro(_shade_params(sc)), ro(_light_cams(sc)), ro(first), ro(cum), ro(sc.head_maps),
+            ro(_shade_params(sc)), ro(_light_cams(sc)), ro(map_records(first, cum, sc.head_maps)),
             *_albedo_args(sc, ro), color_buf)
     cl.enqueue_copy(queue, geo, geo_buf)
     cl.enqueue_copy(queue, color, color_buf)
@@ -294,21 +316,22 @@ def stages_opencl(sc: S._Scene, first: np.ndarray, cum: np.ndarray, shade: np.nd
     return raw, layers, geo, color
 
 
-def cumulative_opencl(layers: np.ndarray) -> np.ndarray:
-    """The ``deep_cumulative`` kernel on the given opacity layers (for comparing it with
+def records_opencl(layers: np.ndarray, first: np.ndarray, head_maps: np.ndarray) -> np.ndarray:
+    """The ``map_records`` kernel (for comparing it with :func:`map_records` of the host's
     ``_deep_cumulative``)."""
     import pyopencl as cl
 
     queue = _opencl.get_queue()
     prog = _program(1)
-    n_cells = len(layers) // S.DEEP_LAYERS
-    cum = np.empty(max(n_cells, 1) * (S.DEEP_LAYERS + 1), np.float32)
-    buf = _opencl.shared_buffer(queue, cum, writable=True)
+    n_cells = len(first)
+    rec = np.empty((max(n_cells, 1), _MAP_RECORD), np.float32)
+    buf = _opencl.shared_buffer(queue, rec, writable=True)
     if n_cells:
-        cl.Kernel(prog, "deep_cumulative")(queue, (n_cells,), None, _opencl.buffer(queue, np.ascontiguousarray(
-            layers, np.int32)), np.int32(n_cells), buf)
-    _opencl.read_back(queue, buf, cum)
-    return cum[:n_cells * (S.DEEP_LAYERS + 1)]
+        cl.Kernel(prog, "map_records")(queue, (n_cells,), None, _opencl.buffer(queue, np.ascontiguousarray(
+            layers, np.int32)), np.int32(n_cells), _opencl.buffer(queue, np.ascontiguousarray(first, np.float32)),
+            _opencl.buffer(queue, np.ascontiguousarray(head_maps, np.float32)), buf)
+    _opencl.read_back(queue, buf, rec)
+    return rec[:n_cells].ravel()
 
 
 def sort_opencl(tile_start: np.ndarray, keys: np.ndarray) -> np.ndarray:

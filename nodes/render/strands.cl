@@ -176,19 +176,27 @@ __kernel void splat_opacity(__global const float *P, __global const int *visit, 
     }
 }
 
-// Per cell: the exclusive prefix sums of its layers' fixed-point coverage and the total, as
-// float (the twin of _deep_cumulative: an integer sum, rounded once to float, times a power
-// of two)
-__kernel void deep_cumulative(__global const int *layers, const int n_cells, __global float *cum)
+// Per light-map cell its record for shade_vertices, MAP_RECORD floats (a 64-byte line, so
+// that a vertex's lookup in a light map reads one cache line rather than three): the first
+// hit, the head's depth, the exclusive prefix sums of the cell's layers' fixed-point
+// coverage and their total (DEEP_LAYERS + 1: the twin of _deep_cumulative, an integer sum
+// rounded once to float times a power of two), zeros.
+#define MAP_RECORD 16
+__kernel void map_records(__global const int *layers, const int n_cells, __global const float *first,
+                          __global const float *head_maps, __global float *rec)
 {
     const int c = get_global_id(0);
     if (c >= n_cells) return;
+    __global float *r = rec + (long)c * MAP_RECORD;
+    r[0] = first[c];
+    r[1] = head_maps[c];
+    r[2] = 0.0f;
     long acc = 0;
-    cum[(long)c * (DEEP_LAYERS + 1)] = 0.0f;
     for (int k = 0; k < DEEP_LAYERS; ++k) {
         acc += layers[(long)c * DEEP_LAYERS + k];
-        cum[(long)c * (DEEP_LAYERS + 1) + k + 1] = (float)acc * (1.0f / DEEP_SCALE);
+        r[3 + k] = (float)acc * (1.0f / DEEP_SCALE);
     }
+    for (int k = DEEP_LAYERS + 3; k < MAP_RECORD; ++k) r[k] = 0.0f;
 }
 
 // ---- 8-wide versions for the light loop of shade_vertices: the same operations in the same
@@ -282,9 +290,8 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
                              __global const float *restrict strand_phase,
                              __constant const shade_params_t *restrict sp,
                              __constant const light_cam_t *restrict lights,
-                             __global const float *restrict first,          // filtered first-hit maps
-                             __global const float *restrict cum,            // deep opacity prefix sums
-                             __global const float *restrict head_maps,      // head depth maps, inf = none
+                             __global const float *restrict cells_rec,      // per map cell MAP_RECORD floats:
+                                                                            // first hit, head depth, prefix sums
                              __global const float4 *restrict vertex_albedo, // per vertex rgb, or NULL-sized
                              const int has_vertex_albedo,
                              __global float4 *restrict color)
@@ -362,8 +369,9 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
         const vint iy = convert_int8(clamp(cv + 0.5f, 0.0f, (float)(lc->size - 1)));
         vstore8(lc->offset + iy * lc->size + ix, 0, cells);
         for (int k = 0; k < LANES; ++k) {
-            f0s[k] = first[cells[k]];
-            hds[k] = head_maps[cells[k]];
+            __global const float *rec = cells_rec + (long)cells[k] * MAP_RECORD;
+            f0s[k] = rec[0];
+            hds[k] = rec[1];
         }
         // hair_optical on all lanes
         const vfloat f0 = vload8(0, f0s);
@@ -372,7 +380,7 @@ __kernel void shade_vertices(__global const float *restrict P, const int n_verti
         const vint kk = min(convert_int8(d), DEEP_LAYERS - 1);
         vstore8(kk, 0, ks);
         for (int k = 0; k < LANES; ++k) {
-            __global const float *c = cum + cells[k] * (DEEP_LAYERS + 1);
+            __global const float *c = cells_rec + (long)cells[k] * MAP_RECORD + 2;
             ca[k] = c[ks[k]];
             cb[k] = c[ks[k] + 1];
         }

@@ -229,3 +229,31 @@ def test_strand_report_refuses_other_files_as_photos(photo_case):
     with pytest.raises(NodeError, match="photos.json") as exc:
         eval_strands(truth, truth, renders=False, photos=Files.from_mapping({"a.txt": b"x"}))
     assert exc.value.input == "photos"
+
+
+def test_photo_lab_is_the_region_converted(photo_case):
+    """The photograph's Lab is converted once per view (over its mask) and read back for the
+    compared region: the values of converting the region itself."""
+    from skimage.color import rgb2lab
+
+    from hairgraph.nodes.eval import _photos
+
+    capture = photo_case[0]
+    view = capture.view("front")
+    s = PhotoSettings()
+    f = _photos._factor(view, s)
+    size = (max(1, int(round(view.camera.width * f))), max(1, int(round(view.camera.height * f))))
+    side = _photos._PhotoSide(np.random.default_rng(0).uniform(0, 1, (size[1], size[0], 3)).astype(np.float32),
+                              np.zeros((size[1], size[0]), bool))
+    side.mask[10:60, 20:90] = True
+    region = np.zeros_like(side.mask)
+    region[15:40, 30:70] = True
+    region[15, 30] = False
+    lab = _photos._photo_lab(side, region)
+    np.testing.assert_allclose(lab, rgb2lab(side.photo[region].astype(np.float64)), rtol=0, atol=1e-9)
+    held = side.lab
+    _photos._photo_lab(side, region)
+    assert side.lab is held  # made once
+    region[5, 5] = True  # outside the mask
+    with pytest.raises(ValueError):
+        _photos._photo_lab(side, region)

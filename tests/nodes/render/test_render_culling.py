@@ -103,14 +103,22 @@ def test_opencl_shades_only_the_listed_vertices_as_the_twin():
 
 
 @needs_opencl
-def test_deep_cumulative_kernel_is_the_host_sum():
+def test_map_records_kernel_packs_the_host_sums():
     from hairgraph.nodes.render import _strands_cl as C
 
     rng = np.random.default_rng(3)
-    layers = rng.integers(0, 1 << 27, size=500 * S.DEEP_LAYERS).astype(np.int32)  # sums beyond float's 2^24
+    n = 500
+    layers = rng.integers(0, 1 << 27, size=n * S.DEEP_LAYERS).astype(np.int32)  # sums beyond float's 2^24
     layers[: 8 * S.DEEP_LAYERS] = rng.integers(0, 9, size=8 * S.DEEP_LAYERS)
-    np.testing.assert_array_equal(C.cumulative_opencl(layers), S._deep_cumulative(layers))
-    assert len(C.cumulative_opencl(np.zeros(0, np.int32))) == 0
+    first = rng.uniform(100, 200, n).astype(np.float32)
+    first[::7] = np.inf
+    head = np.where(rng.uniform(size=n) < 0.5, np.inf, rng.uniform(100, 200, n)).astype(np.float32)
+    rec = C.records_opencl(layers, first, head)
+    np.testing.assert_array_equal(rec, C.map_records(first, S._deep_cumulative(layers), head))
+    rec = rec.reshape(n, -1)
+    np.testing.assert_array_equal(rec[:, 2:S.DEEP_LAYERS + 3].ravel(), S._deep_cumulative(layers))
+    assert rec[:, 3:S.DEEP_LAYERS + 3].max() > 2**24 / S.DEEP_SCALE
+    assert len(C.records_opencl(np.zeros(0, np.int32), np.zeros(0, np.float32), np.zeros(0, np.float32))) == 0
 
 
 @needs_opencl
