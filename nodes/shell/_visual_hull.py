@@ -594,6 +594,22 @@ def grow_silhouettes(silhouettes, cameras, center, grow_mm: float) -> list[np.nd
     return out
 
 
+def _culprit(silhouettes, cams, names, lo, hi) -> str:
+    """Which view empties the hull: the one without which a coarse hull (about 64^3 voxels)
+    keeps the most."""
+    edge = float(np.max(np.asarray(hi) - np.asarray(lo))) / 64.0
+    origin, shape = hull_grid(lo, hi, max(edge, 1e-3))
+    kept = []
+    for i in range(len(cams)):
+        others = [j for j in range(len(cams)) if j != i]
+        occ = carve_numpy([silhouettes[j] for j in others], [cams[j] for j in others], origin, edge, shape)
+        kept.append(int(occ.sum()))
+    if len(cams) > 2 and max(kept) > 0 and sorted(kept)[-2] < max(kept) / 4:
+        return (f"without view {names[int(np.argmax(kept))]!r} the others keep {max(kept)} voxels of "
+                f"{edge:.1f} mm: its camera or its mask is wrong")
+    return "a camera pose or a mask is wrong"
+
+
 def visual_hull_mesh(capture: Capture, *, voxel_size: float = 1.0, use_head: bool = True, grow: float = 0.0,
                      blur: float = 1.0, smooth: int = 10, mesh_step: int = 2, backend: str = "auto",
                      silhouettes=None, log=None, check_memory=None) -> tuple[Mesh, HullGrid]:
@@ -626,6 +642,9 @@ def visual_hull_mesh(capture: Capture, *, voxel_size: float = 1.0, use_head: boo
                  " x ".join(map(str, shape)), voxel_size, ", ".join(f"{x:.0f}" for x in lo),
                  ", ".join(f"{x:.0f}" for x in hi))
     occ = carve(silhouettes, cams, origin, voxel_size, shape, backend=backend)
+    if not occ.any():
+        raise NodeError(f"the visual hull is empty: no voxel projects inside every view's silhouette; "
+                        f"{_culprit(silhouettes, cams, [v.name for v in views], lo, hi)}", input="capture")
     grid = HullGrid(occ, origin, float(voxel_size))
     if log is not None:
         log.info("visual hull: %d of %d voxels kept (%.1f cm^3)", int(occ.sum()), n,

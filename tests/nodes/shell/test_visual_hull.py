@@ -248,6 +248,15 @@ def test_bad_views_are_named(sphere_views, caplog):
                                     width=W, height=H)}
     with pytest.raises(NodeError, match="view 'back' does not see what the others see"):
         visual_hull(views_capture(away, sil), voxel_size=4.0)
+    # a mask that disagrees with the others: two blobs at the corners of the sphere's
+    # bounding square (the bounds still meet, the silhouettes do not): named
+    masks = list(sil)
+    rows, cols = np.flatnonzero(sil[3].any(axis=1)), np.flatnonzero(sil[3].any(axis=0))
+    masks[3] = np.zeros_like(sil[3])
+    masks[3][rows[0]:rows[0] + 3, cols[0]:cols[0] + 3] = True
+    masks[3][rows[-1] - 2:rows[-1] + 1, cols[-1] - 2:cols[-1] + 1] = True
+    with pytest.raises(NodeError, match="the visual hull is empty.*without view 'back' the others keep"):
+        visual_hull(views_capture(cams, masks), voxel_size=4.0)
     # a mask covering its whole frame carves nothing: a warning, not an error
     masks = list(sil)
     masks[4] = np.ones_like(sil[4])
