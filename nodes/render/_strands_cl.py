@@ -225,8 +225,8 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     stage("sorting")
 
     # 4. shading of the used vertices, in visiting order
+    # (not cleared: compositing reads the colours of the binned segments' vertices alone)
     color_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
-    cl.enqueue_fill_buffer(queue, color_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
     shade = np.ascontiguousarray(visit[used[visit] != 0])
     stage("shading list")
     if len(shade):
@@ -246,8 +246,7 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     dirs = None
     if direction:
         # the direction pass in the same loop: the same segments, weights and early stop
-        dir_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)
-        cl.enqueue_fill_buffer(queue, dir_buf, np.zeros(4, np.float32), 0, (V + 1) * 16)
+        dir_buf = cl.Buffer(ctx, mf.READ_WRITE, (V + 1) * 16)  # every vertex written (the spare never read)
         cl.Kernel(prog, "direction_colors")(queue, gsize, None, geo_buf, strand_of, offsets_buf, n_v, dir_buf)
         dirs = np.empty((W * H, 4), np.float32)
         dirs_buf = cl.Buffer(ctx, mf.WRITE_ONLY, dirs.nbytes)
