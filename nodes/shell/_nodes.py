@@ -185,7 +185,13 @@ def visual_hull(capture: Capture, *, voxel_size: Annotated[float, Range(0.25, 20
     (marching cubes, scikit-image) and smoothed (pymeshlab). A visual hull contains the
     true volume when masks and cameras are right, and overestimates it where no view sees
     a concavity past the silhouettes (between five views 90 degrees apart: up to about a
-    fifth of the radius toward the diagonals, see benchmarks/bench_visual_hull.py).
+    fifth of the radius toward the diagonals). benchmarks/bench_visual_hull.py, a synthetic
+    head and groom at 2592 x 1944 and 1 mm, above the chin, hull to true shell / true shell
+    to hull, mean / p95 mm: from the true shell's silhouettes, 5 views 5.9 / 20.4 and
+    6.8 / 24.3 (12 views: 2.9 / 12.3 and 4.0 / 17.1), all of the truth inside; from the
+    synthetic capture's own hair masks and the head, 5 views 5.6 / 15.7 and 5.9 / 16.1,
+    with 40% of the true shell more than 4 mm outside (it lies 3 mm outside the strands and
+    bridges their gaps); ``grow=3``: 5.0 / 18.5 and 5.6 / 21.4, 4% more than 4 mm outside.
 
     Examples
     --------
