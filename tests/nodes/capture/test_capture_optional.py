@@ -170,3 +170,16 @@ def test_capture_read_node_loads_views_alone(tmp_path, full):
            "outputs": {"capture": "read"}}
     cap = execute(doc, {"path": str(folder)}, cache=None).outputs["capture"]
     assert isinstance(cap, Capture) and cap.head is None and len(cap.views) == 2
+
+
+def test_capture_load_names_the_first_missing_output(tmp_path, full):
+    """capture.load's head and scalp_boundary outputs are the capture's: without a
+    scalp boundary (head given) the error names scalp_boundary; capture.read reads it."""
+    folder = write_capture(dataclasses.replace(full, scalp_boundary=np.zeros((0, 3))), tmp_path / "cap")
+    with pytest.raises(NodeError, match="node 'load', input 'path': the capture has no scalp_boundary"):
+        execute(graph("capture.load"), {"path": str(folder)}, cache=None)
+    doc = {"format": "hairgraph/1", "inputs": {"path": {"type": "folder"}},
+           "nodes": {"read": {"type": "capture.read", "params": {"path": "$inputs.path"}}},
+           "outputs": {"capture": "read"}}
+    cap = execute(doc, {"path": str(folder)}, cache=None).outputs["capture"]
+    assert cap.head is not None and cap.shell is not None and cap.scalp_boundary.shape == (0, 3)
