@@ -202,7 +202,10 @@ def recover_colours(capture: Capture, strands: Strands, head: Mesh | None = None
 
     if lighting not in ("divide", "keep"):
         raise ValueError(f"lighting must be 'divide' or 'keep', not {lighting!r}")
-    head = capture.head if head is None else head
+    if head is None:
+        from ..capture import require
+
+        head = require(capture, "head_mesh", why="(or the head input) for the depth test of what each view sees")
     S = len(strands)
     C = int(controls)
     P = np.asarray(strands.points, np.float32)
@@ -467,7 +470,11 @@ def colour_from_photos(capture: Capture, strands: Strands, head: Optional[Mesh] 
         raise NodeError("strand points must be finite (found NaN or inf)", input="strands")
     if not 1 <= len(lights) <= 8:
         raise NodeError(f"1 to 8 lights, got {len(lights)}", input="lights")
-    mesh = capture.head if head is None else head
+    if head is None:
+        from ..capture import require
+
+        head = require(capture, "head_mesh", why="(or the head input) for the depth test of what each view sees")
+    mesh = head
     # samples (positions, tangents, normals: about 100 bytes each) and per view a decoded
     # photograph (12 bytes a pixel)
     n_samples = float(np.asarray(strands.counts).sum())

@@ -119,6 +119,20 @@ def test_node_returns_point_colours_and_their_means(shot):
     np.testing.assert_allclose(out.colors, mean, rtol=1e-5, atol=1e-6)
 
 
+def test_a_capture_without_a_head_needs_the_head_input(shot):
+    from hairgraph import NodeError
+
+    h, truth, cap = shot
+    headless = dataclasses.replace(cap, head=None)
+    with pytest.raises(NodeError, match="head_mesh"):
+        colour_from_photos(headless, truth, controls=4, hair_width=HAIR_WIDTH)
+    with pytest.raises(NodeError, match="head_mesh"):
+        recover_colours(headless, truth, hair_width=HAIR_WIDTH)
+    given = colour_from_photos(headless, truth, head=cap.head, controls=4, hair_width=HAIR_WIDTH)
+    np.testing.assert_array_equal(given.point_colors,
+                                  colour_from_photos(cap, truth, controls=4, hair_width=HAIR_WIDTH).point_colors)
+
+
 @pytest.mark.slow
 def test_reconstruction_colour_from_photos():
     """graphs/demo.json's reconstruction (small), coloured from its photographs."""
