@@ -112,9 +112,7 @@ def prepare_strands(strands: Strands, settings: PhotoSettings) -> Strands:
         s = dataclasses.replace(s, widths=None)
     if len(s) == 0 or len(s.points) <= len(s):
         return s
-    a, b = s.segments()
-    mean = float(np.linalg.norm(np.asarray(b, np.float64) - a, axis=1).mean()) if len(a) else 0.0
-    if not mean < 0.75 * settings.segment_length:
+    if not _mean_segment(s) < 0.75 * settings.segment_length:
         return s
     pts, new_counts, widths = resample_polylines(s.points, s.counts, segment_length=settings.segment_length,
                                                  values=None if s.widths is None else s.widths)
@@ -127,6 +125,22 @@ def prepare_strands(strands: Strands, settings: PhotoSettings) -> Strands:
                                counts=np.asarray(new_counts, np.int32),
                                widths=None if widths is None else np.asarray(widths, np.float32),
                                point_colors=point_colors)
+
+
+def _mean_segment(s: Strands) -> float:
+    """The mean length of the groom's segments (float32 differences, summed in float64: a
+    tenth of the time of :meth:`Strands.segments`' float64 copies on millions of points)."""
+    P = np.asarray(s.points, np.float32).reshape(-1, 3)
+    counts = np.asarray(s.counts, np.int64)
+    if len(P) < 2:
+        return 0.0
+    d = P[1:] - P[:-1]
+    L = np.sqrt(np.einsum("ij,ij->i", d, d))
+    inner = np.ones(len(L), bool)  # pairs within a strand: not from a strand's last point
+    ends = np.cumsum(counts)[:-1] - 1  # the point before each later strand's start (empty strands: the same)
+    inner[ends[(ends >= 0) & (ends < len(L))]] = False
+    n = int(inner.sum())
+    return float(L[inner].sum(dtype=np.float64) / n) if n else 0.0
 
 
 # --------------------------------------------------------------------------- small helpers

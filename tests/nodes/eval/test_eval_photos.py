@@ -257,3 +257,17 @@ def test_photo_lab_is_the_region_converted(photo_case):
     region[5, 5] = True  # outside the mask
     with pytest.raises(ValueError):
         _photos._photo_lab(side, region)
+
+
+def test_mean_segment_is_the_mean_of_the_segments():
+    from hairgraph.nodes.eval._photos import _mean_segment
+
+    rng = np.random.default_rng(2)
+    counts = np.array([0, 5, 1, 0, 7, 2, 0], np.int32)  # empty and one-point strands end nothing
+    pts = rng.normal(size=(int(counts.sum()), 3)).astype(np.float32) * 10
+    s = Strands(pts, counts, np.arange(len(counts), dtype=np.int32), np.ones(len(counts), np.int32))
+    a, b = s.segments()
+    expect = float(np.linalg.norm(np.asarray(b, np.float64) - a, axis=1).mean())
+    assert len(a) == 4 + 6 + 1
+    assert _mean_segment(s) == pytest.approx(expect, rel=1e-6)
+    assert _mean_segment(empty_groom()) == 0.0
