@@ -115,6 +115,56 @@ def _input_buffer(queue, array):
     return _opencl.shared_buffer(queue, array)
 
 
+def _records(queue, prog, sc, first_buf, P, even_buf, n_even, strand_of, offsets_buf, widths_buf, has_widths,
+             params_buf, lights, n_lights, stage=lambda name: None):
+    """The light-map cell records (cells, _MAP_RECORD) float32 and their buffer: each cell's
+    first hit and head depth, the opacity splats added (as ints) into the record's layers,
+    which then become their prefix sums in place (the values of ``map_records`` on separate
+    layers: integer sums)."""
+    import pyopencl as cl
+
+    n_cells = int(sc.map_offsets[-1])
+    records = np.empty((n_cells, _MAP_RECORD), np.float32)
+    records_buf = _opencl.shared_buffer(queue, records, writable=True)
+    cl.Kernel(prog, "init_records")(queue, (n_cells,), None, first_buf, _input_buffer(queue, sc.head_maps),
+                                    np.int32(n_cells), records_buf)
+    cl.Kernel(prog, "splat_opacity_records")(queue, (max(int(n_even), 1),), None, P, even_buf, n_even, strand_of,
+                                             offsets_buf, widths_buf, np.int32(has_widths), params_buf, lights,
+                                             n_lights, records_buf)
+    stage("opacity")
+    cl.Kernel(prog, "records_cumulative")(queue, (n_cells,), None, np.int32(n_cells), records_buf)
+    _opencl.read_back(queue, records_buf, records)
+    return records, records_buf
+
+
+def light_records_opencl(sc: S._Scene, first: np.ndarray, *, in_place: bool = True) -> np.ndarray:
+    """The light-map records of ``render_opencl`` from the dilated first hits ``first``:
+    splatted into the records (``in_place``) or into separate layers packed afterwards
+    (``splat_opacity`` and ``map_records``), for comparing the two."""
+    import pyopencl as cl
+
+    queue = _opencl.get_queue()
+    prog = _program(len(sc.light_cams))
+    ro = functools.partial(_opencl.buffer, queue)
+    visit, even = _visits(sc)
+    has = sc.widths is not None
+    args = (ro(sc.P.ravel()), ro(even), np.int32(len(even)), ro(sc.strand_of), ro(sc.offsets),
+            ro(sc.widths if has else np.zeros(1, np.float32)), has, ro(_shade_params(sc)), ro(_light_cams(sc)),
+            np.int32(len(sc.light_cams)))
+    first_buf = ro(np.ascontiguousarray(first, np.float32))
+    if in_place:
+        return _records(queue, prog, sc, first_buf, *args)[0].ravel()
+    n_cells = int(sc.map_offsets[-1])
+    layers = np.zeros(n_cells * S.DEEP_LAYERS, np.int32)
+    layers_buf = _opencl.buffer(queue, layers, writable=True)
+    if len(even):
+        cl.Kernel(prog, "splat_opacity")(queue, (len(even),), None, *args[:6], np.int32(has), *args[7:], first_buf,
+                                         layers_buf)
+    cl.enqueue_copy(queue, layers, layers_buf)
+    queue.finish()
+    return records_opencl(layers, first, sc.head_maps)
+
+
 def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = None, *, direction: bool = False
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """All the stages on the OpenCL device. Returns (H * W, 4) float32 (r, g, b, T), the
@@ -174,19 +224,9 @@ def render_opencl(sc: S._Scene, head_depth: np.ndarray, timings: dict | None = N
     stage("first hits")
     first = S._dilate_first(sc, first)
     first_buf = ro(first)
-    n_cells = int(sc.map_offsets[-1])
-    layers_buf = cl.Buffer(ctx, mf.READ_WRITE, n_cells * S.DEEP_LAYERS * 4)  # (tens of MB: not copied from host)
-    cl.enqueue_fill_buffer(queue, layers_buf, np.zeros(1, np.int32), 0, n_cells * S.DEEP_LAYERS * 4)
-    cl.Kernel(prog, "splat_opacity")(queue, half, None, P, even_buf, n_even, strand_of, offsets_buf, widths_buf,
-                                     np.int32(has_widths), params_buf, lights, n_lights, first_buf, layers_buf)
-    stage("opacity")
-    records = np.empty((n_cells, _MAP_RECORD), np.float32)
-    records_buf = _opencl.shared_buffer(queue, records, writable=True)
-    cl.Kernel(prog, "map_records")(queue, (n_cells,), None, layers_buf, np.int32(n_cells), first_buf,
-                                   ro(sc.head_maps), records_buf)
-    _opencl.read_back(queue, records_buf, records)
+    records, records_buf = _records(queue, prog, sc, first_buf, P, even_buf, n_even, strand_of, offsets_buf,
+                                    widths_buf, has_widths, params_buf, lights, n_lights, stage)
     cum = records[:, 2:S.DEEP_LAYERS + 3]  # (cells, DEEP_LAYERS + 1), a view of the records
-    layers_buf.release()
     stage("shadow maps")
 
     # 2. projection of every vertex

@@ -148,16 +148,18 @@ __kernel void splat_first(__global const float *P, __global const int *visit, co
     }
 }
 
-__kernel void splat_opacity(__global const float *P, __global const int *visit, const int n_visit,
-                            __global const int *strand_of, __global const int *offsets,
-                            __global const float *widths, const int has_widths,
-                            __constant const shade_params_t *sp,
-                            __constant const light_cam_t *lights, const int n_lights,
-                            __global const float *first,    // filtered first-hit maps
-                            __global int *layers)           // cells x DEEP_LAYERS, fixed point
+#define MAP_RECORD 16   // floats per light-map cell record (map_records)
+
+// The opacity splat of vertex visit[g]: the first hit of a cell at first[cell * fstride],
+// its layer k at layers[cell * lstride + loff + k]
+static inline void splat_opacity_one(__global const float *P, __global const int *visit, const int g,
+                                     __global const int *strand_of, __global const int *offsets,
+                                     __global const float *widths, const int has_widths,
+                                     __constant const shade_params_t *sp,
+                                     __constant const light_cam_t *lights, const int n_lights,
+                                     __global const float *first, const int fstride,
+                                     __global int *layers, const int lstride, const int loff)
 {
-    const int g = get_global_id(0);
-    if (g >= n_visit) return;
     const int i = visit[g];
     const int s = strand_of[i];
     const int o0 = offsets[s], o1 = offsets[s + 1];
@@ -169,10 +171,69 @@ __kernel void splat_opacity(__global const float *P, __global const int *visit, 
     const float area = 2.0f * vertex_width(sp, widths, has_widths, i, o0, o1) * len;   // mm^2, two vertices
     for (int l = 0; l < n_lights; ++l) {
         const float3 q = xform(lights[l].R, lights[l].t, p);
-        const int cell = lights[l].offset + light_cell(&lights[l], q);
+        const long cell = lights[l].offset + light_cell(&lights[l], q);
         const float cover = area / (lights[l].cell * lights[l].cell);
-        const int k = clamp((int)(fmax(q.z - first[cell], 0.0f) / DEEP_STEP), 0, DEEP_LAYERS - 1);
-        atomic_add(&layers[cell * DEEP_LAYERS + k], (int)(cover * DEEP_SCALE + 0.5f));
+        const int k = clamp((int)(fmax(q.z - first[cell * fstride], 0.0f) / DEEP_STEP), 0, DEEP_LAYERS - 1);
+        atomic_add(&layers[cell * lstride + loff + k], (int)(cover * DEEP_SCALE + 0.5f));
+    }
+}
+
+__kernel void splat_opacity(__global const float *P, __global const int *visit, const int n_visit,
+                            __global const int *strand_of, __global const int *offsets,
+                            __global const float *widths, const int has_widths,
+                            __constant const shade_params_t *sp,
+                            __constant const light_cam_t *lights, const int n_lights,
+                            __global const float *first,    // filtered first-hit maps
+                            __global int *layers)           // cells x DEEP_LAYERS, fixed point
+{
+    const int g = get_global_id(0);
+    if (g >= n_visit) return;
+    splat_opacity_one(P, visit, g, strand_of, offsets, widths, has_widths, sp, lights, n_lights, first, 1, layers,
+                      DEEP_LAYERS, 0);
+}
+
+// splat_opacity into the cells' records (init_records: the first hit in float 0, the layers
+// as ints 3 .. 3 + DEEP_LAYERS), so that each splat reads and adds in one cache line
+__kernel void splat_opacity_records(__global const float *P, __global const int *visit, const int n_visit,
+                                    __global const int *strand_of, __global const int *offsets,
+                                    __global const float *widths, const int has_widths,
+                                    __constant const shade_params_t *sp,
+                                    __constant const light_cam_t *lights, const int n_lights,
+                                    __global int *rec)
+{
+    const int g = get_global_id(0);
+    if (g >= n_visit) return;
+    splat_opacity_one(P, visit, g, strand_of, offsets, widths, has_widths, sp, lights, n_lights,
+                      (__global const float *)rec, MAP_RECORD, rec, MAP_RECORD, 3);
+}
+
+// Per cell: its record's first hit and head depth, the layers (ints) cleared
+__kernel void init_records(__global const float *first, __global const float *head_maps, const int n_cells,
+                           __global float *rec)
+{
+    const int c = get_global_id(0);
+    if (c >= n_cells) return;
+    __global float *r = rec + (long)c * MAP_RECORD;
+    r[0] = first[c];
+    r[1] = head_maps[c];
+    for (int k = 2; k < MAP_RECORD; ++k) r[k] = 0.0f;   // (float 0 is int 0)
+}
+
+// Per cell, in place: the layers (ints 3 ..) of its record replaced by their prefix sums as
+// floats (r[2] = 0, r[3 + k] = sum of layers 0 .. k), as map_records writes them
+__kernel void records_cumulative(const int n_cells, __global float *rec)
+{
+    const int c = get_global_id(0);
+    if (c >= n_cells) return;
+    __global float *r = rec + (long)c * MAP_RECORD;
+    __global const int *l = (__global const int *)r + 3;
+    int v[DEEP_LAYERS];
+    for (int k = 0; k < DEEP_LAYERS; ++k) v[k] = l[k];
+    long acc = 0;
+    r[2] = 0.0f;
+    for (int k = 0; k < DEEP_LAYERS; ++k) {
+        acc += v[k];
+        r[3 + k] = (float)acc * (1.0f / DEEP_SCALE);
     }
 }
 
@@ -181,7 +242,6 @@ __kernel void splat_opacity(__global const float *P, __global const int *visit, 
 // hit, the head's depth, the exclusive prefix sums of the cell's layers' fixed-point
 // coverage and their total (DEEP_LAYERS + 1: the twin of _deep_cumulative, an integer sum
 // rounded once to float times a power of two), zeros.
-#define MAP_RECORD 16
 __kernel void map_records(__global const int *layers, const int n_cells, __global const float *first,
                           __global const float *head_maps, __global float *rec)
 {

@@ -166,3 +166,17 @@ def test_head_soft_maps_filtered_where_looked_up_equal_the_whole_maps(monkeypatc
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(amb, amb_w)
     assert 0.05 < float(np.mean([v.mean() for v in vis])) < 0.999  # some shadow on the head
+
+
+@needs_opencl
+def test_opacity_splatted_into_the_records_equals_separate_layers():
+    from hairgraph.nodes.render import _strands_cl as C
+
+    sc, cam, head, depth = scene()
+    first = S._dilate_first(sc, S._splat_first_numpy(sc))
+    direct = C.light_records_opencl(sc, first)
+    packed = C.light_records_opencl(sc, first, in_place=False)
+    np.testing.assert_array_equal(direct, packed)
+    rec = direct.reshape(len(first), -1)
+    assert rec[:, S.DEEP_LAYERS + 2].max() > 1.0 and np.isfinite(rec[:, 0]).sum() > 100  # hair in the maps
+    np.testing.assert_array_equal(rec[:, 1], sc.head_maps)
