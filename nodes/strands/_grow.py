@@ -77,8 +77,10 @@ class _Volume:
         state = np.where((labels & VOXEL_HAIR) != 0, IN_REGION | HAIR, np.uint8(0))
         state |= np.where((labels & VOXEL_HEAD) != 0, HEAD, np.uint8(0))
         state |= np.where(np.asarray(field.defined, bool), FLOW, np.uint8(0))
-        if inset > 0:
-            _inset_from_shell(state, int(round(inset / grid.edge)))
+        if inset > 0:  # out of the region, still in Omega_1 (which on_exit="pass" may cross)
+            from hairgraph.nodes.voxels import shell_band
+
+            state[shell_band(labels, int(round(inset / grid.edge)))] &= ~IN_REGION
         self.state = np.ascontiguousarray(state, np.uint8).reshape(-1)
         # the field's own arrays (no copy when they are float32 already): the grids are large
         self.flow = np.ascontiguousarray(field.vectors, np.float32).reshape(-1, 3)
@@ -112,24 +114,6 @@ class _Volume:
         i = np.where(ok[:, None], f, 0).astype(np.int64)  # truncation: floor, as f >= 0
         flat = (i[:, 0] * self.shape[1] + i[:, 1]) * self.shape[2] + i[:, 2]
         return np.where(ok, flat, -1)
-
-
-def _inset_from_shell(state: np.ndarray, voxels: int) -> None:
-    """Take the hair voxels within ``voxels`` voxel edges of the outside (neither hair nor
-    head: the shell side, not the scalp side) out of the region, in place. They stay in the
-    hair volume Omega_1, which ``on_exit="pass"`` may cross.
-
-    The distance is a dilation alternating 6- and 26-connected steps, within 7% of the
-    Euclidean one in every direction (an exact distance transform of a 35 M-voxel grid costs
-    seconds; these steps a fraction of one)."""
-    if voxels <= 0:
-        return
-    from scipy import ndimage
-
-    outside = (state & (HAIR | HEAD)) == 0
-    for i in range(voxels):
-        outside = ndimage.binary_dilation(outside, structure=ndimage.generate_binary_structure(3, 1 + 2 * (i % 2)))
-    state[outside & ((state & HAIR) != 0)] &= ~IN_REGION
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -3,6 +3,7 @@ in the guides' root frames."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Annotated, NamedTuple
 
 import numpy as np
@@ -10,7 +11,7 @@ import numpy as np
 from hairgraph import Context, NodeError, Range, node
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, Follicles, Mesh, Strands, SurfaceRegion, VoxelGrid
 
-__all__ = ["interpolate", "InterpolateOutputs", "guide_weights", "resample_fractions", "root_frames",
+__all__ = ["interpolate", "InterpolateOutputs", "guide_weights", "lock_centres", "resample_fractions", "root_frames",
            "blend_strands", "keep_in_volume", "head_candidates"]
 
 _CHUNK = 8192  # render strands blended at once (bounds the temporaries: chunk x points x neighbours x 3)
@@ -165,6 +166,56 @@ def guide_weights(guide_roots: np.ndarray, guide_headings: np.ndarray, roots: np
     return ids, w.astype(np.float32)
 
 
+def lock_centres(guide_roots: np.ndarray, guide_headings: np.ndarray, roots: np.ndarray, headings: np.ndarray,
+                 spacing: float, split_angle: float = 90.0) -> np.ndarray:
+    """Each root's lock: the guide it clumps to, one guide per ``spacing`` mm cube of roots.
+
+    Parameters
+    ----------
+    guide_roots : (G, 3) array
+        The guides' roots, mm.
+    guide_headings : (G, 3) array
+        Unit heading of each guide (as :func:`guide_weights`').
+    roots : (S, 3) array
+        The new strands' roots, mm.
+    headings : (S, 3) array
+        Unit heading of each new strand (its nearest guide's).
+    spacing : float
+        Edge of the cubes, mm: the guide nearest each occupied cube's centre is its lock's
+        centre, so locks are about this far apart.
+    split_angle : float
+        A root whose nearest centre heads more than this many degrees away from it (across a
+        parting) clumps to none.
+
+    Returns
+    -------
+    (S,) int64
+        Guide index of each root's lock centre, -1 for none.
+
+    Examples
+    --------
+    >>> g = np.array([[0.0, 0, 0], [1, 0, 0], [10, 0, 0]])
+    >>> h = np.tile([0.0, -1, 0], (3, 1))
+    >>> lock_centres(g, h, np.array([[0.4, 0, 0], [9.0, 0, 0]]), h[:2], 5.0).tolist()
+    [1, 2]
+    """
+    from scipy.spatial import cKDTree
+
+    g = np.asarray(guide_roots, np.float64)
+    cell = np.floor(g / spacing).astype(np.int64)
+    d = np.linalg.norm(g - (cell + 0.5) * spacing, axis=1)
+    _, inverse = np.unique(cell, axis=0, return_inverse=True)
+    order = np.lexsort((np.arange(len(g)), d, inverse.reshape(-1)))  # per cube, nearest its centre first
+    first = np.ones(len(order), bool)
+    first[1:] = inverse.reshape(-1)[order][1:] != inverse.reshape(-1)[order][:-1]
+    centres = order[first]
+    _, j = cKDTree(g[centres]).query(np.asarray(roots, np.float64))
+    out = centres[j].astype(np.int64)
+    cos = np.einsum("sj,sj->s", np.asarray(guide_headings, np.float64)[out], np.asarray(headings, np.float64))
+    out[cos < np.cos(np.radians(split_angle))] = -1
+    return out
+
+
 def blend_strands(local: np.ndarray, frames: np.ndarray, ids: np.ndarray, weights: np.ndarray, roots: np.ndarray,
                   normals: np.ndarray) -> np.ndarray:
     """Blend guides, given in their root frames, at new roots.
@@ -299,7 +350,9 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
                 split_angle: Annotated[float, Range(0.0, 180.0)] = 90.0,
                 clump: Annotated[float, Range(0.0, 1.0)] = 0.0,
                 clump_strength: Annotated[float, Range(0.0, 1.0)] = 0.5,
+                clump_spacing: Annotated[float, Range(0.0, 100.0)] = 0.0,
                 jitter: Annotated[float, Range(0.0, 50.0)] = 0.0,
+                inset: Annotated[float, Range(0.0, 50.0)] = 0.0,
                 lift: Annotated[float, Range(0.0, 10.0)] = 0.5,
                 clearance: Annotated[float, Range(0.0, 10.0, exclusive_min=True)] = 0.5,
                 seed: int = 0, ctx: Context) -> InterpolateOutputs:
@@ -347,6 +400,10 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
     jitter : float
         Per-strand random offset at the tip across the root's normal, mm (standard
         deviation per axis; grows linearly from 0 at the root); 0: none.
+    inset : float
+        With ``grid``: the volume the strands keep to leaves out the hair voxels within this
+        many mm of the shell side (:func:`hairgraph.nodes.voxels.shell_band`), as
+        ``strands.grow``'s ``inset`` does for the guides; 0: the whole hair volume.
     lift : float
         The new roots stand this far off the scalp along its normal, mm (reconstructed and
         synthetic roots stand about 0.5 mm off).
@@ -385,7 +442,7 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
     on the new normal's plane) and the guide's local coordinates are placed in it, so each
     guide's shape follows the curvature of the scalp to the new root instead of being
     averaged as positions (on a sphere, exactly a rotation about the centre). Then the
-    optional clumping and jitter; then the hair volume (``grid``); last, as in
+    optional clumping and jitter; then the hair volume (``grid``, less its ``inset``); last, as in
     ``strands.clear_head``, the exact inside test against ``head`` and the push out, so no
     point lies inside the head. Fully vectorised (strands in blocks of 8,192).
 
@@ -417,6 +474,14 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
         return InterpolateOutputs(guides, None, None, None)
     if grid is not None and not np.any(np.asarray(grid.labels) & VOXEL_HAIR):
         raise NodeError("the hair volume has no hair voxels", input="grid")
+    if grid is not None and inset > 0.0:
+        from hairgraph.nodes.voxels import shell_band
+
+        labels = np.array(grid.labels, copy=True)
+        labels[shell_band(labels, int(round(inset / grid.edge)))] &= ~np.uint8(VOXEL_HAIR)
+        if not np.any(labels & VOXEL_HAIR):
+            raise NodeError(f"no hair voxels are more than inset {inset:g} mm from the shell", input="inset")
+        grid = dataclasses.replace(grid, labels=labels)
 
     # --- the new roots
     if follicles is not None:
@@ -470,9 +535,12 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
     if clump > 0.0 and clump_strength > 0.0:
         chosen = np.flatnonzero(rng.random(s_count) < clump)
         ramp = clump_strength * frac * frac * (3.0 - 2.0 * frac)
+        centre = nearest if clump_spacing <= 0.0 else lock_centres(feet, headings, froots, headings[nearest],
+                                                                    clump_spacing, split_angle)
+        chosen = chosen[centre[chosen] >= 0]
         for a in range(0, len(chosen), _CHUNK):
             c = chosen[a:a + _CHUNK]
-            out[c] += ramp[None, :, None] * (table[nearest[c]].astype(np.float32) - out[c])
+            out[c] += ramp[None, :, None] * (table[centre[c]].astype(np.float32) - out[c])
     else:
         rng.random(s_count)  # the jitter draws the same numbers whether or not clumping is on
     if jitter > 0.0:

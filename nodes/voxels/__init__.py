@@ -13,9 +13,12 @@ Helpers
     any winding.
 :func:`head_center`
     The centroid of the volume a head mesh encloses.
+:func:`shell_band`
+    The hair voxels within a distance of the shell side (the growth's and the
+    interpolation's ``inset``).
 """
 
-from ._region import hair_region, head_center
+from ._region import hair_region, head_center, shell_band
 from ._solid import capped_triangles, inside_mesh, voxelize_solid
 
-__all__ = ["hair_region", "head_center", "inside_mesh", "voxelize_solid", "capped_triangles"]
+__all__ = ["hair_region", "head_center", "shell_band", "inside_mesh", "voxelize_solid", "capped_triangles"]

@@ -12,7 +12,7 @@ from ..types import (VOXEL_HAIR, VOXEL_HEAD, VOXEL_SCALP, VOXEL_SURFACE, Mesh, S
                      VoxelGrid)
 from ._solid import voxelize_solid
 
-__all__ = ["hair_region", "head_center"]
+__all__ = ["hair_region", "head_center", "shell_band"]
 
 
 def head_center(head: Mesh, *, resolution: int = 96) -> np.ndarray:
@@ -31,6 +31,46 @@ def head_center(head: Mesh, *, resolution: int = 96) -> np.ndarray:
     if len(idx) == 0:
         raise NodeError("the head mesh encloses no volume (is it a mesh of a head?)", input="head")
     return lo + edge * idx.mean(axis=0)
+
+
+def shell_band(labels: np.ndarray, voxels: int) -> np.ndarray:
+    """The hair voxels within ``voxels`` voxel edges of the outside (voxels neither hair nor
+    head: the shell side, not the scalp side).
+
+    Parameters
+    ----------
+    labels : (X, Y, Z) uint8 array
+        ``VOXEL_*`` bits (a :class:`~hairgraph.nodes.types.VoxelGrid`'s ``labels``).
+    voxels : int
+        Band width in voxel edges; 0 gives an empty band.
+
+    Returns
+    -------
+    (X, Y, Z) bool array
+
+    Notes
+    -----
+    The distance is a dilation alternating 6- and 26-connected steps, within 7% of the
+    Euclidean one in every direction, to a voxel (an exact distance transform of a 35 M-voxel grid costs
+    seconds; these steps a fraction of one). ``strands.grow``'s ``inset`` and
+    ``strands.interpolate``'s take this band out of the region their strands keep to.
+
+    Examples
+    --------
+    >>> labels = np.zeros((7, 1, 1), np.uint8); labels[1:6] = VOXEL_HAIR; labels[3] |= VOXEL_HEAD
+    >>> shell_band(labels, 1)[:, 0, 0].astype(int).tolist()
+    [0, 1, 0, 0, 0, 1, 0]
+    """
+    from scipy import ndimage
+
+    labels = np.asarray(labels)
+    hair = (labels & VOXEL_HAIR) != 0
+    outside = (labels & (VOXEL_HAIR | VOXEL_HEAD)) == 0
+    if voxels <= 0:
+        return np.zeros(labels.shape, bool)
+    for i in range(int(voxels)):
+        outside = ndimage.binary_dilation(outside, structure=ndimage.generate_binary_structure(3, 1 + 2 * (i % 2)))
+    return outside & hair
 
 
 def _six_neighbour_any(mask: np.ndarray) -> np.ndarray:

@@ -39,7 +39,8 @@ def render_graph(render_strands: int) -> dict:
     return {
         "format": "hairgraph/1",
         "description": "test: reconstruct.json's render hair on a small synthetic groom",
-        "inputs": {"render_strands": dict(rec["inputs"]["render_strands"], default=render_strands)},
+        "inputs": {"render_strands": dict(rec["inputs"]["render_strands"], default=render_strands),
+                   "inset": rec["inputs"]["inset"]},
         "nodes": {
             "head": {"type": "synthetic.head", "params": {"resolution": 4.0, "triangles": 4000}},
             "groom": {"type": "synthetic.groom", "inputs": {"head": "head.head"},

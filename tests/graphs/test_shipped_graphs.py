@@ -84,6 +84,8 @@ def test_reconstruct_render_hair_from_the_guides():
     assert node["type"] == "strands.interpolate"
     assert node["inputs"] == {"guides": "colour", "head": "load.head", "region": "scalp", "grid": "region"}
     assert node["params"]["count"] == "$inputs.render_strands"
+    # the render hair keeps to the guides' volume: the same inset from the shell as the growth
+    assert node["params"]["inset"] == rec["nodes"]["grow"]["params"]["inset"] == "$inputs.inset"
     assert rec["inputs"]["render_strands"]["type"] == "integer"
     assert rec["inputs"]["render_strands"]["default"] == 100_000
     assert rec["nodes"]["export"]["inputs"] == {

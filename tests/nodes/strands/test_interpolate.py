@@ -307,3 +307,59 @@ def test_point_colours_are_blended_root_to_tip(sphere, guides, render_follicles)
     plain = interpolate(guides, sphere, render_follicles, count=500, points=11).strands
     assert plain.point_colors is None
     np.testing.assert_array_equal(plain.points, out.points)
+
+
+def _spherical_volume(inner: float, outer: float, edge: float = 1.0) -> VoxelGrid:
+    """Hair voxels between radii ``inner`` and ``outer`` around the origin, head voxels inside."""
+    n = int(np.ceil(outer / edge)) + 3
+    ax = np.arange(-n, n + 1) * edge
+    r = np.sqrt(ax[:, None, None] ** 2 + ax[None, :, None] ** 2 + ax[None, None, :] ** 2)
+    labels = np.where((r > inner) & (r < outer), VOXEL_HAIR, 0).astype(np.uint8) | \
+        np.where(r <= inner, VOXEL_HEAD, 0).astype(np.uint8)
+    return VoxelGrid(origin=np.full(3, -n * edge), edge=edge, labels=labels,
+                     normals=np.zeros(labels.shape + (3,), np.float32), center=np.zeros(3))
+
+
+def test_inset_keeps_the_render_hair_off_the_shell(sphere, guides, render_follicles):
+    grid = _spherical_volume(R - 1.0, R + 12.0)
+    kw = dict(points=20, jitter=4.0, grid=grid)
+    loose = interpolate(guides, sphere, render_follicles, **kw).strands
+    inset = interpolate(guides, sphere, render_follicles, inset=6.0, **kw).strands
+    r_loose, r_inset = (np.linalg.norm(s.points, axis=1) for s in (loose, inset))
+    assert r_loose.max() > R + 8.0  # the jitter does reach into the band
+    # within the hair voxels 6 mm (to the band's 7%) short of the shell, and the half voxel
+    assert r_inset.max() <= R + 12.0 - 6.0 * 0.93 + 0.5 * np.sqrt(3)
+    np.testing.assert_array_equal(inset.points[inset.offsets[:-1]], loose.points[loose.offsets[:-1]])
+    with pytest.raises(NodeError, match="inset"):
+        interpolate(guides, sphere, render_follicles, grid=grid, inset=20.0, points=8)
+
+
+def test_lock_clumping_pulls_strands_to_fewer_guides(sphere, guides, render_follicles):
+    near = interpolate(guides, sphere, render_follicles, points=16, clump=1.0, clump_strength=1.0).strands
+    locks = interpolate(guides, sphere, render_follicles, points=16, clump=1.0, clump_strength=1.0,
+                        clump_spacing=12.0).strands
+    table, _, _ = resample_fractions(guides.points, guides.counts, 16)
+    tips_near, tips_locks = (s.points[s.offsets[1:] - 1] for s in (near, locks))
+    n_near, n_locks = (len(np.unique(np.round(t, 3), axis=0)) for t in (tips_near, tips_locks))
+    assert n_locks < n_near / 4  # one guide per 12 mm cube of roots, against every guide
+    # each tip is on a guide's tip but near the pole, where the guides run apart (a whorl: a
+    # lock centre heading more than split_angle away clumps none); every root stays
+    from scipy.spatial import cKDTree
+    off = cKDTree(table[:, -1]).query(tips_locks)[0] > 0.05
+    roots = locks.points[locks.offsets[:-1]]
+    assert off.mean() < 0.1 and np.all(roots[off, 1] > 0.7 * R)
+    np.testing.assert_allclose(locks.points[locks.offsets[:-1]], near.points[near.offsets[:-1]], atol=1e-5)
+
+
+def test_lock_centres_one_per_cube_and_not_across_a_parting():
+    from hairgraph.nodes.strands._interpolate import lock_centres
+
+    rng = np.random.default_rng(3)
+    g = rng.uniform(0, 40, (500, 3)) * [1, 1, 0]
+    h = np.tile([0.0, 0.0, 1.0], (500, 1))
+    h[g[:, 0] > 20] = [0.0, 0.0, -1.0]  # the right half heads the other way
+    c = lock_centres(g, h, g, h, 10.0)
+    centres = np.unique(c[c >= 0])
+    assert len(np.unique(np.floor(g[centres] / 10.0), axis=0)) == len(centres)  # one per cube
+    assert 12 <= len(centres) <= 16  # 4 x 4 cubes of 10 mm hold the roots
+    assert np.all(c[c >= 0] != -1) and np.all((g[c[c >= 0], 0] > 20) == (g[c >= 0, 0] > 20))

@@ -163,3 +163,25 @@ def test_real_head_with_its_scalp_region(real_head):
     t = v[f[scalp.faces]]
     area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
     assert 0.5 < scalp_bit.sum() * grid.edge ** 2 / area < 2.0
+
+
+def test_shell_band_follows_the_euclidean_distance_from_the_outside():
+    from scipy import ndimage
+
+    from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD
+    from hairgraph.nodes.voxels import shell_band
+
+    n = 41
+    ax = np.arange(n) - n // 2
+    r = np.sqrt(ax[:, None, None] ** 2 + ax[None, :, None] ** 2 + ax[None, None, :] ** 2)
+    labels = np.where((r > 6) & (r < 18), VOXEL_HAIR, 0).astype(np.uint8) | np.where(r <= 6, VOXEL_HEAD, 0).astype(np.uint8)
+    hair = (labels & VOXEL_HAIR) != 0
+    dist = ndimage.distance_transform_edt((labels & (VOXEL_HAIR | VOXEL_HEAD)) != 0)  # to the nearest outside voxel
+    for k in (1, 2, 3, 4, 5, 6):
+        band = shell_band(labels, k)
+        assert not band[~hair].any()  # only hair voxels, never the head
+        # within 7% of the Euclidean distance, to a voxel
+        assert band[hair & (dist <= k * 0.93)].all()
+        assert not band[hair & (dist >= k * 1.07 + 1.0)].any()
+        assert not band[hair & (r < 10)].any()  # the scalp side is not the shell side
+    assert not shell_band(labels, 0).any()
