@@ -30,7 +30,7 @@ def test_demo_runs_the_reconstruct_pipeline_unchanged():
     demo = json.loads((GRAPHS / "demo.json").read_text())
     assert rec["nodes"]["load"]["type"] == "capture.load" and demo["nodes"]["load"]["type"] == "capture.unpack"
     for nid, node in rec["nodes"].items():
-        if nid == "load":
+        if nid in ("load", "report"):  # the demo's report is the ground-truth one, with the photo section in it
             continue
         assert nid in demo["nodes"], f"demo lacks the reconstruct node {nid!r}"
         mine = demo["nodes"][nid]
@@ -43,6 +43,8 @@ def test_demo_runs_the_reconstruct_pipeline_unchanged():
         if name not in ("capture", "strands"):
             assert demo["inputs"][name] == spec, name
     assert demo["inputs"]["follicles"]["default"] == demo["inputs"]["strands"]["default"]
+    assert demo["nodes"]["report"]["params"] == rec["nodes"]["report"]["params"] == {"folder": "report"}
+    assert demo["nodes"]["eval"]["inputs"]["photos"] == rec["nodes"]["report"]["inputs"]["files"] == "photos.report"
 
 
 def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
@@ -53,7 +55,8 @@ def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
     # the same outputs; the strands come from clear_head, the last geometric step (after
     # resampling, so that no exported point lies inside the head), coloured from the
     # photographs; the render hair beside them
-    assert rec["outputs"] == {**seed["outputs"], "strands": "colour", "render_hair": "render_hair.strands"}
+    assert rec["outputs"] == {**seed["outputs"], "strands": "colour", "render_hair": "render_hair.strands",
+                              "photo_metrics": "photos.metrics", "report": "report"}
     assert seed["outputs"]["strands"] == "resample"
     changed = {"grow", "resample", "export"}  # growth rules; resample reads the waved strands, export the cleared
     for nid, node in seed["nodes"].items():
@@ -70,6 +73,18 @@ def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
     assert rec["nodes"]["export"]["inputs"]["strands"] == "render_hair.strands"
     grow = rec["nodes"]["grow"]["params"]
     assert rec["inputs"]["on_exit"]["default"] != "stop" and grow["inset"] == "$inputs.inset"
+
+
+def test_reconstruct_writes_the_photo_report_by_default():
+    """Issue 14: every reconstruction is scored against its own photographs (eval.photos, no
+    ground truth) and its report written under report/."""
+    rec = json.loads((GRAPHS / "reconstruct.json").read_text())
+    photos = rec["nodes"]["photos"]
+    assert photos["type"] == "eval.photos"
+    assert photos["inputs"] == {"capture": "load.capture", "strands": "colour", "head": "load.head"}
+    assert rec["nodes"]["report"] == {**rec["nodes"]["report"], "type": "files.under",
+                                      "inputs": {"files": "photos.report"}, "params": {"folder": "report"}}
+    assert rec["outputs"]["report"] == "report" and rec["outputs"]["photo_metrics"] == "photos.metrics"
 
 
 def test_reconstruct_render_hair_from_the_guides():
