@@ -392,11 +392,15 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
         Degrees: a neighbour heading (over its first 20 mm) more than this away from the
         nearest guide's is left out, so strands do not cross a parting; 180 keeps all.
     clump : float
-        Share of the strands pulled towards their nearest guide (chosen at random with
-        ``seed``); 0: no clumping.
+        Share of the strands pulled towards their nearest guide (or their lock's centre, with
+        ``clump_spacing``; chosen at random with ``seed``); 0: no clumping.
     clump_strength : float
         How far a clumped strand is pulled at its tip (1: onto the guide); the pull grows
         from 0 at the root (smoothstep in the arc fraction).
+    clump_spacing : float
+        Locks, mm: with ``clump``, strands are pulled to their lock's centre guide, one guide
+        per cube of this edge (:func:`lock_centres`), rather than to their nearest guide; a
+        centre heading across a parting clumps none. 0: the nearest guide.
     jitter : float
         Per-strand random offset at the tip across the root's normal, mm (standard
         deviation per axis; grows linearly from 0 at the root); 0: none.
