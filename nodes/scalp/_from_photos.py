@@ -1,0 +1,263 @@
+"""The follicle region found in the photographs: the head surface under the hair masks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hairgraph import Context, NodeError, node
+
+from ..types import Camera, Capture, Mesh, SurfaceRegion
+
+__all__ = ["from_photos", "photo_scalp_faces", "face_adjacency", "region_iou"]
+
+
+def _face_geometry(head: Mesh):
+    tri = np.asarray(head.vertices, np.float64)[np.asarray(head.faces, np.int64)]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    normal = cross / np.maximum(2.0 * area[:, None], 1e-300)
+    return tri.mean(axis=1), normal, area
+
+
+def face_adjacency(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (a, b) of faces sharing an edge (each pair once)."""
+    f = np.asarray(faces, np.int64)
+    he = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    owner = np.tile(np.arange(len(f)), 3)
+    key = np.sort(he, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    key, owner = key[order], owner[order]
+    same = np.all(key[1:] == key[:-1], axis=1)
+    return owner[:-1][same], owner[1:][same]
+
+
+def region_iou(a: np.ndarray, b: np.ndarray, area: np.ndarray) -> float:
+    """Area-weighted intersection over union of two face masks."""
+    union = float(area[a | b].sum())
+    return float(area[a & b].sum()) / union if union > 0 else 1.0
+
+
+def _scaled_camera(cam: Camera, max_side: int) -> tuple[Camera, float]:
+    """The camera with its image shrunk so that its longer side is at most ``max_side``."""
+    s = min(1.0, max_side / max(cam.width, cam.height))
+    if s >= 1.0:
+        return cam, 1.0
+    K = np.array(cam.K, np.float64)
+    K[:2] *= s
+    K[:2, 2] += 0.5 * s - 0.5  # pixel centres at integers (contracts.md)
+    w, h = max(int(round(cam.width * s)), 1), max(int(round(cam.height * s)), 1)
+    return Camera(K=K, dist=cam.dist, R=cam.R, t=cam.t, width=w, height=h), s
+
+
+def _sample(image: np.ndarray, uv: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Nearest-pixel values of a 2D array at pixels ``uv`` where ``ok`` (False elsewhere)."""
+    h, w = image.shape[:2]
+    out = np.zeros(len(uv), image.dtype)
+    u = np.rint(uv[ok, 0]).astype(np.int64)
+    v = np.rint(uv[ok, 1]).astype(np.int64)
+    out[ok] = image[np.clip(v, 0, h - 1), np.clip(u, 0, w - 1)]
+    return out
+
+
+def _components(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    keep = mask[a] & mask[b]
+    n = len(mask)
+    g = coo_matrix((np.ones(int(keep.sum())), (a[keep], b[keep])), shape=(n, n))
+    return connected_components(g, directed=False)[1]
+
+
+def _clean(mask: np.ndarray, area: np.ndarray, a: np.ndarray, b: np.ndarray, smooth: int) -> np.ndarray:
+    """One connected region: the largest part (by area), holes filled, boundary smoothed."""
+    from scipy.sparse import coo_matrix
+
+    n = len(mask)
+    adj = coo_matrix((np.ones(2 * len(a)), (np.r_[a, b], np.r_[b, a])), shape=(n, n)).tocsr()
+    deg = np.asarray(adj.sum(axis=1)).ravel()
+
+    def largest(m):
+        if not m.any():
+            return m
+        lab = _components(m, a, b)
+        w = np.bincount(lab[m], weights=area[m], minlength=lab.max() + 1)
+        return m & (lab == int(np.argmax(w)))
+
+    def fill(m):
+        # every part of the complement but the largest (the face, the neck) is a hole
+        return ~largest(~m)
+
+    m = fill(largest(mask))
+    for _ in range(int(smooth)):
+        votes = adj @ m.astype(np.float64)
+        m = np.where(votes * 2 > deg, True, np.where(votes * 2 < deg, False, m))
+    return fill(largest(m))
+
+
+# The lowest the hairline goes, against the azimuth about the ears' midpoint (0 = the face,
+# 90 = over an ear, 180 = the nape): height above the ears' level in units of the ear-to-eye
+# depth D (about 76 mm on an adult head). Adult hairlines: the forehead's a head-width above
+# the brows, the temples lower, the sideburns down to the ear's top, over the ears, then
+# down behind them to the nape below the ears' level. Each value here is about 0.2 D
+# (15 mm) below those, a floor the photographs' vote works above.
+_FLOOR = np.array([[0.0, 0.75], [45.0, 0.6], [60.0, 0.25], [75.0, 0.0], [90.0, 0.35], [105.0, 0.35],
+                   [120.0, -0.25], [150.0, -0.6], [180.0, -0.72]])
+
+
+def hairline_floor(landmarks: dict, points: np.ndarray, *, margin: float = 0.0) -> np.ndarray | None:
+    """Which points lie above the lowest plausible hairline (None without ear and eye landmarks).
+
+    The floor is :data:`_FLOOR` about the midpoint of the ``left_ear`` / ``right_ear``
+    landmarks, the face toward the eyes' midpoint (any of the ``*_eye_*`` landmarks), Y up,
+    lowered by ``margin`` mm.
+    """
+    ears = [np.asarray(landmarks[n], np.float64) for n in ("left_ear", "right_ear") if n in landmarks]
+    eyes = [np.asarray(v, np.float64) for n, v in landmarks.items() if "_eye" in n]
+    if len(ears) < 2 or not eyes:
+        return None
+    e = 0.5 * (ears[0] + ears[1])
+    fwd = np.mean(eyes, axis=0) - e
+    fwd[1] = 0.0
+    depth = float(np.linalg.norm(fwd))
+    if depth < 1e-6:
+        return None
+    fwd /= depth
+    side = np.cross(np.array([0.0, 1.0, 0.0]), fwd)
+    q = np.asarray(points, np.float64) - e
+    az = np.degrees(np.abs(np.arctan2(q @ side, q @ fwd)))
+    floor = np.interp(az, _FLOOR[:, 0], _FLOOR[:, 1]) * depth - margin
+    return q[:, 1] > floor
+
+
+def photo_scalp_faces(capture: Capture, head: Mesh, *, min_facing: float = 0.35, depth_tolerance: float = 3.0,
+                      hair_vote: float = 0.5, smooth: int = 3, raster_side: int = 640, min_views: int = 1,
+                      floor_margin: float | None = 0.0):
+    """The scalp face mask and the per-face evidence (see :func:`from_photos`).
+
+    Returns ``(mask, seen, hair)``: the cleaned (M,) bool mask, and (V, M) float arrays:
+    how directly each view sees each face (its facing cosine, 0 where hidden or outside the
+    frame) and whether the view's mask says hair there.
+    """
+    from ..render import rasterize_mesh
+
+    faces = np.asarray(head.faces)
+    if len(faces) == 0:
+        raise NodeError("the head mesh has no faces", input="head")
+    c, nrm, area = _face_geometry(head)
+    views = [v for v in capture.views if v.mask is not None]
+    if not views:
+        raise NodeError("no view of the capture has a hair mask: the scalp is found where the masks say hair",
+                        input="capture")
+    seen = np.zeros((len(views), len(c)))
+    hair = np.zeros((len(views), len(c)))
+    for k, view in enumerate(views):
+        cam = view.camera
+        mask = np.asarray(view.mask, bool)
+        if not mask.any():
+            raise NodeError(f"view {view.name!r}: its hair mask is empty", input="capture")
+        if mask.mean() > 0.98:
+            raise NodeError(f"view {view.name!r}: its hair mask covers the whole frame", input="capture")
+        to_cam = cam.center[None] - c
+        dist = np.linalg.norm(to_cam, axis=1)
+        facing = np.einsum("ij,ij->i", nrm, to_cam) / np.maximum(dist, 1e-12)
+        small, _ = _scaled_camera(cam, raster_side)
+        depth = rasterize_mesh(head, small).depth
+        z = cam.to_camera(c)[:, 2]
+        uv_s = small.project(c)
+        uv = cam.project(c)
+        inside = np.all(np.isfinite(uv), axis=1) & (z > 0)
+        inside &= (uv[:, 0] > -0.5) & (uv[:, 0] < cam.width - 0.5) & (uv[:, 1] > -0.5) & (uv[:, 1] < cam.height - 0.5)
+        # the depth test in the shrunk raster: the nearest surface within a pixel's footprint
+        # (a face's centroid may lie a little behind the surface a neighbouring face shows)
+        from scipy.ndimage import maximum_filter
+
+        dmax = maximum_filter(np.where(np.isfinite(depth), depth, -np.inf), size=3)
+        front = _sample(dmax.astype(np.float64), uv_s, inside)
+        pix = float(np.median(z[inside])) / float(small.K[0, 0]) if inside.any() else 1.0
+        visible = inside & (z <= front + depth_tolerance + 2.0 * pix)
+        seen[k] = np.where(visible & (facing > min_facing), facing, 0.0)
+        if not (seen[k] > 0).any():
+            continue
+        hair[k] = _sample(mask, uv, inside)
+    if not (seen > 0).any():
+        raise NodeError("no view sees the head: check the cameras (each looks at the head and has it in frame)",
+                        input="capture")
+    for k, view in enumerate(views):
+        if not (seen[k] > 0).any():
+            capture_log = f"view {view.name!r} does not see the head"
+            del capture_log
+    weight = seen.sum(axis=0)
+    vote = np.where(weight > 0, (seen * hair).sum(axis=0) / np.maximum(weight, 1e-12), 0.0)
+    raw = (vote > hair_vote) & ((seen > 0).sum(axis=0) >= min_views)
+    if floor_margin is not None:
+        floor = hairline_floor(capture.landmarks, c, margin=float(floor_margin))
+        if floor is not None:
+            raw &= floor
+    a, b = face_adjacency(faces)
+    mask = _clean(raw, area, a, b, smooth)
+    return mask, seen, hair
+
+
+@node("scalp.from_photos", version=1)
+def from_photos(capture: Capture, head: Mesh, *, min_facing: float = 0.35, hair_vote: float = 0.5,
+                smooth: int = 3, ctx: Context) -> SurfaceRegion:
+    """The follicle region found in the photographs: the head surface under the hair masks.
+
+    Parameters
+    ----------
+    capture : Capture
+        Views with hair masks and cameras (the scalp boundary is not used).
+    head : Mesh
+        The head surface (the capture's, or one fitted by ``mesh.fit_template``).
+    min_facing : float
+        A view sees a face directly when the face is not hidden from it and the cosine
+        between its normal and the direction to the camera exceeds this.
+    hair_vote : float
+        A face is scalp when the views that see it directly, each weighted by that cosine,
+        say hair by more than this share.
+    smooth : int
+        Majority-vote iterations over face neighbours that smooth the boundary.
+
+    Returns
+    -------
+    SurfaceRegion
+        The head mesh and the mask of its scalp faces: one connected region, no holes.
+
+    Notes
+    -----
+    Paper §2 traces the follicle region by hand; issue 16 finds it in the photographs.
+    Per face: its centroid and normal; per view with a mask: visibility by a depth test of
+    the centroid against the head rasterised through the view's camera (shrunk to at most
+    640 pixels a side, :func:`hairgraph.nodes.render.rasterize_mesh`), facing (the normal
+    toward the camera), and the mask at the centroid's pixel. Views see a face directly when
+    it is visible and faces them; a face is scalp when their facing-weighted vote says hair.
+    The front and side views give the hairline, the top view the crown. The raw mask is
+    cleaned: its largest connected part (face adjacency, by area), holes filled (every part
+    of the rest but the largest), ``smooth`` majority votes over neighbours, again.
+
+    Hair that hangs over the ears, forehead or neck lies on the skin in the view that sees
+    that skin most directly, so that skin looks like scalp; the facing weight lets a
+    second view that sees the face obliquely and shows skin there outvote it only in part.
+    See the report of issue 16 for the measured IoU on the accuracy suite.
+
+    Raises
+    ------
+    NodeError
+        No view has a mask; a view's mask is empty or covers the whole frame (named); no
+        view sees the head.
+
+    Examples
+    --------
+    >>> scalp = from_photos(capture, capture.head)  # doctest: +SKIP
+    >>> scalp.faces.sum() < len(capture.head.faces)  # doctest: +SKIP
+    True
+    """
+    mask, seen, _ = photo_scalp_faces(capture, head, min_facing=min_facing, hair_vote=hair_vote, smooth=smooth)
+    views = [v for v in capture.views if v.mask is not None]
+    for k, view in enumerate(views):
+        if not (seen[k] > 0).any():
+            ctx.log.warning("scalp.from_photos: view %r does not see the head; it is not used", view.name)
+    _, _, area = _face_geometry(head)
+    ctx.log.info("scalp from photos: %d of %d faces, %.0f mm^2", int(mask.sum()), len(mask), float(area[mask].sum()))
+    return SurfaceRegion(mesh=head, faces=mask)
