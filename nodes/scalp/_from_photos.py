@@ -249,7 +249,8 @@ def from_photos(capture: Capture, head: Mesh, *, min_facing: float = 0.35, hair_
     Returns
     -------
     SurfaceRegion
-        The head mesh and the mask of its scalp faces: one connected region, no holes.
+        The head mesh and the mask of its scalp faces: one connected region (holes only
+        where the photographs show a large patch of skin inside it).
 
     Notes
     -----
@@ -260,8 +261,11 @@ def from_photos(capture: Capture, head: Mesh, *, min_facing: float = 0.35, hair_
     toward the camera), and the mask at the centroid's pixel. Views see a face directly when
     it is visible and faces them; a face is scalp when their facing-weighted vote says hair.
     The front and side views give the hairline, the top view the crown. The raw mask is
-    cleaned: its largest connected part (face adjacency, by area), holes filled (every part
-    of the rest but the largest), ``smooth`` majority votes over neighbours, again.
+    cleaned: a closing of ``close`` face rings (bridges a parting or the skin between sparse
+    strands), its largest connected part (face adjacency, by area), holes filled (the parts
+    of the rest but the largest, each under a tenth of the region's area: a larger one is
+    skin the photographs show, such as a bald crown, and stays), ``smooth`` majority votes
+    over neighbours, and the largest part and the holes again.
 
     Hair that hangs over the ears, forehead or neck lies on the skin in the view that sees
     that skin most directly, so the masks alone call it scalp (area IoU 0.38-0.70 on the
