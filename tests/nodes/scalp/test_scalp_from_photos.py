@@ -111,3 +111,14 @@ def test_evidence_per_view(shot):
     assert (hair[names.index("top")][crown] > 0).mean() > 0.3
     assert (hair[names.index("front")][face] > 0).mean() < 0.05
     assert (seen[names.index("front")][crown] > 0).mean() < 0.05
+
+
+def test_a_view_that_does_not_see_the_head_is_left_out(shot, caplog):
+    # one camera turned away: a warning naming it, and the other views still find the region
+    h, cap, area = shot
+    v = cap.view("back")
+    turned = with_view(cap, "back", camera=dataclasses.replace(v.camera, R=-v.camera.R, t=v.camera.t * [1, 1, -1]))
+    with caplog.at_level("WARNING"):
+        scalp = from_photos(turned, cap.head)
+    assert "'back' does not see the head" in caplog.text
+    assert region_iou(scalp.faces, h.scalp_faces, area) > 0.8
