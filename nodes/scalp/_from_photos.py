@@ -7,8 +7,9 @@ import numpy as np
 from hairgraph import Context, NodeError, node
 
 from ..types import Camera, Capture, Mesh, SurfaceRegion
+from ._region import face_adjacency
 
-__all__ = ["from_photos", "photo_scalp_faces", "hairline_floor", "face_adjacency", "region_iou"]
+__all__ = ["from_photos", "photo_scalp_faces", "hairline_floor", "region_iou"]
 
 
 def _face_geometry(head: Mesh):
@@ -17,18 +18,6 @@ def _face_geometry(head: Mesh):
     area = 0.5 * np.linalg.norm(cross, axis=1)
     normal = cross / np.maximum(2.0 * area[:, None], 1e-300)
     return tri.mean(axis=1), normal, area
-
-
-def face_adjacency(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs (a, b) of faces sharing an edge (each pair once)."""
-    f = np.asarray(faces, np.int64)
-    he = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    owner = np.tile(np.arange(len(f)), 3)
-    key = np.sort(he, axis=1)
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    key, owner = key[order], owner[order]
-    same = np.all(key[1:] == key[:-1], axis=1)
-    return owner[:-1][same], owner[1:][same]
 
 
 def region_iou(a: np.ndarray, b: np.ndarray, area: np.ndarray) -> float:

@@ -9,8 +9,28 @@ from hairgraph import Context, NodeError, node
 from ..types import Mesh, Polyline3D, SurfaceRegion
 from ._closest import closest_points
 
-__all__ = ["region", "enclosed_faces"]
+__all__ = ["region", "enclosed_faces", "face_adjacency"]
 
+
+def face_adjacency(faces: np.ndarray, *, with_edges: bool = False):
+    """Pairs (a, b) of faces sharing an edge (each pair once), as two (E,) int64 arrays;
+    with ``with_edges`` also the shared edges' (E, 2) vertex ids, smaller first.
+
+    Examples
+    --------
+    >>> a, b = face_adjacency(np.array([[0, 1, 2], [2, 1, 3], [3, 4, 5]]))
+    >>> a.tolist(), b.tolist()
+    ([1], [0])
+    """
+    f = np.asarray(faces, np.int64)
+    he = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    owner = np.tile(np.arange(len(f)), 3)
+    key = np.sort(he, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    key, owner = key[order], owner[order]
+    same = np.all(key[1:] == key[:-1], axis=1)
+    a, b = owner[:-1][same], owner[1:][same]
+    return (a, b, key[:-1][same]) if with_edges else (a, b)
 
 def _densify_loop(points: np.ndarray, step: float) -> np.ndarray:
     """The closed polyline resampled so that consecutive points are at most ``step`` apart."""
@@ -109,14 +129,7 @@ def enclosed_faces(head: Mesh, loop: np.ndarray, *, max_offset: float | None = N
     cut = set(_cut_path(graph, chain, 4.0 * seg + 4.0 * step))
 
     # face adjacency across edges that are not cut
-    he = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    owner = np.tile(np.arange(len(f)), 3)
-    key = np.sort(he, axis=1)
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    key, owner = key[order], owner[order]
-    same = np.all(key[1:] == key[:-1], axis=1)
-    a, b = owner[:-1][same], owner[1:][same]
-    edge_keys = key[:-1][same]
+    a, b, edge_keys = face_adjacency(f, with_edges=True)
     cut_arr = np.array(sorted(cut), np.int64).reshape(-1, 2)
     cut_code = cut_arr[:, 0] * len(v) + cut_arr[:, 1]
     is_cut = np.isin(edge_keys[:, 0] * len(v) + edge_keys[:, 1], cut_code)

@@ -8,7 +8,8 @@ import pytest
 
 from hairgraph import NodeError
 from hairgraph.nodes.scalp import from_photos, hairline_floor, photo_scalp_faces, region_iou
-from hairgraph.nodes.scalp._from_photos import _components, _face_geometry, face_adjacency
+from hairgraph.nodes.scalp._from_photos import _components, _face_geometry
+from hairgraph.nodes.scalp._region import face_adjacency
 
 # Long straight hair (the hardest case: it hangs over the ears and the neck) on small photographs.
 COUNT, POINTS, LENGTH, WIDTH, HEIGHT, HAIR_WIDTH = 1500, 40, 220.0, 324, 243, 3.0
