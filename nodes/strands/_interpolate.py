@@ -11,7 +11,7 @@ import numpy as np
 from hairgraph import Context, NodeError, Range, node
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, Follicles, Mesh, Strands, SurfaceRegion, VoxelGrid
 
-__all__ = ["interpolate", "InterpolateOutputs", "guide_weights", "lock_centres", "resample_fractions", "root_frames",
+__all__ = ["interpolate", "InterpolateOutputs", "colour_from_guides", "GuideColourOutputs", "with_guide_colours", "guide_weights", "lock_centres", "resample_fractions", "root_frames",
            "blend_strands", "keep_in_volume", "head_candidates"]
 
 _CHUNK = 8192  # render strands blended at once (bounds the temporaries: chunk x points x neighbours x 3)
@@ -341,6 +341,97 @@ def _scalp_region_of(head: Mesh, feet: np.ndarray) -> SurfaceRegion:
     return SurfaceRegion(mesh=head, faces=np.isfinite(d))
 
 
+def with_guide_colours(strands: Strands, guides: Strands, ids: np.ndarray, weights: np.ndarray) -> Strands:
+    """``strands`` (S strands of equal point counts, made from ``guides`` with ``ids`` /
+    ``weights`` (S, k)) with their guides' colours blended by the same weights: per point at
+    the same arc-length fractions where the guides have ``point_colors`` (``colors`` then
+    their mean per strand), else per strand from the guides' ``colors``; unchanged where the
+    guides have neither."""
+    ids, weights = np.asarray(ids), np.asarray(weights, np.float32)
+    counts = np.asarray(strands.counts)
+    gpc = getattr(guides, "point_colors", None)  # per-point colour (root to tip), where the guides have it
+    if gpc is not None:
+        points = int(counts[0]) if len(counts) else 0
+        if np.any(counts != points):
+            raise ValueError("per-point guide colours need strands of equal point counts")
+        _, _, gcol = resample_fractions(np.asarray(guides.points), np.asarray(guides.counts, np.int64), points,
+                                        np.asarray(gpc, np.float32).reshape(-1, 3))
+        point_colors = np.zeros((len(counts), points, 3), np.float32)
+        for kk in range(ids.shape[1]):
+            point_colors += weights[:, kk, None, None] * gcol[np.maximum(ids[:, kk], 0)]
+        return strands.with_point_colors(point_colors.reshape(-1, 3))  # colors: their mean per strand
+    if guides.colors is not None:
+        gc = np.asarray(guides.colors, np.float32)
+        colors = np.einsum("sk,skc->sc", weights, gc[np.maximum(ids, 0)]).astype(np.float32)
+        return dataclasses.replace(strands, colors=colors)
+    return strands
+
+
+class GuideColourOutputs(NamedTuple):
+    strands: Strands
+    guides: Strands | None
+
+
+@node("strands.colour_from_guides", version=1)
+def colour_from_guides(strands: Strands, guides: Strands, guide_ids: np.ndarray | None = None,
+                       guide_weights: np.ndarray | None = None, *, ctx: Context) -> GuideColourOutputs:
+    """Give render hair its guides' colours, blended with the weights that made its shapes.
+
+    Parameters
+    ----------
+    strands : Strands
+        Render hair from ``strands.interpolate`` (its ``strands``).
+    guides : Strands
+        The guides it was made from, now with colours (e.g. ``strands.colour_from_photos`` of
+        the same strands ``strands.interpolate`` took as guides).
+    guide_ids, guide_weights : (S, k) arrays, optional
+        ``strands.interpolate``'s ``guide_ids`` / ``guide_weights``. None (its ``count`` 0,
+        no render hair): ``strands`` are the guides themselves, and the coloured ``guides``
+        are passed on in their place.
+
+    Returns
+    -------
+    GuideColourOutputs
+        ``strands``: the render hair with ``point_colors`` (root to tip, at the same
+        arc-length fractions, where the guides have them; ``colors`` their mean) or
+        ``colors`` blended from the guides'; ``guides``: the coloured guides (None without
+        render hair), for ``usd.export_groom``'s ``guides``.
+
+    Notes
+    -----
+    Not in the paper. The colour blend is the one ``strands.interpolate`` applies when its
+    guides already carry colours, bit for bit; as a node of its own it lets the render hair
+    be interpolated while the guides are still being coloured (the two do not depend on each
+    other), and a change of colour re-runs only this cheap blend.
+
+    Examples
+    --------
+    >>> hair = interpolate(guides, head, count=100_000)  # doctest: +SKIP
+    >>> coloured = colour_from_guides(hair.strands, colour_from_photos(...).strands,  # doctest: +SKIP
+    ...                               hair.guide_ids, hair.guide_weights)
+    """
+    if (guide_ids is None) != (guide_weights is None):
+        raise NodeError("give both guide_ids and guide_weights, or neither",
+                        input="guide_ids" if guide_ids is None else "guide_weights")
+    if guide_ids is None:
+        ctx.log.info("colour_from_guides: no render hair, the %d coloured guides pass through", len(guides))
+        return GuideColourOutputs(guides, None)
+    ids, w = np.asarray(guide_ids), np.asarray(guide_weights)
+    if ids.ndim != 2 or ids.shape != w.shape or len(ids) != len(strands):
+        raise NodeError(f"guide_ids {ids.shape} and guide_weights {w.shape} must both be (strands, k) for the "
+                        f"{len(strands):,} strands", input="guide_ids")
+    if len(ids) and (ids.max() >= len(guides) or ids.min() < -1):
+        raise NodeError(f"guide_ids refer to guides outside 0..{len(guides) - 1}: not the guides the strands "
+                        "were made from?", input="guides")
+    if guides.colors is None and getattr(guides, "point_colors", None) is None:
+        ctx.log.warning("colour_from_guides: the guides carry no colour; the strands stay uncoloured")
+    try:
+        out = with_guide_colours(strands, guides, ids, w)
+    except ValueError as e:
+        raise NodeError(str(e), input="strands") from None
+    return GuideColourOutputs(out, guides)
+
+
 @node("strands.interpolate", version=2)
 def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
                 region: SurfaceRegion | None = None, grid: VoxelGrid | None = None, *,
@@ -588,23 +679,10 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
         for kk in range(ids.shape[1]):
             widths += weights[:, kk, None] * gwidths[np.maximum(ids[:, kk], 0)]
         widths = widths.reshape(-1)
-    point_colors = None
-    gpc = getattr(guides, "point_colors", None)  # per-point colour (root to tip), where the guides have it
-    if gpc is not None:
-        _, _, gcol = resample_fractions(gpts, gcounts, points, np.asarray(gpc, np.float32).reshape(-1, 3))
-        point_colors = np.zeros((s_count, points, 3), np.float32)
-        for kk in range(ids.shape[1]):
-            point_colors += weights[:, kk, None, None] * gcol[np.maximum(ids[:, kk], 0)]
-        point_colors = point_colors.reshape(-1, 3)
-    colors = None
-    if guides.colors is not None:
-        gc = np.asarray(guides.colors, np.float32)
-        colors = np.einsum("sk,skc->sc", weights, gc[np.maximum(ids, 0)]).astype(np.float32)
     layers = np.asarray(guides.layers, np.int32)[nearest]
     strands = Strands(points=pushed.astype(np.float32), counts=np.full(s_count, points, np.int32),
-                      follicle_ids=fids, layers=layers, widths=widths, colors=colors)
-    if point_colors is not None:
-        strands = strands.with_point_colors(point_colors)  # colors: their mean per strand
+                      follicle_ids=fids, layers=layers, widths=widths)
+    strands = with_guide_colours(strands, guides, ids, weights)
     ctx.progress(4, 4, "done")
     ctx.log.info("interpolate: %d render strands of %d points from %d guides (k = %d)", s_count, points,
                  len(gcounts), ids.shape[1])

@@ -27,13 +27,16 @@ def cache(tmp_path_factory):
 
 
 def render_graph(render_strands: int) -> dict:
-    """reconstruct.json's render_hair and export nodes, upstream nodes replaced by a synthetic
-    head and groom: ``colour`` (the guides) is the groom, ``load.head`` the head mesh, ``layers``
-    the groom's roots as follicles (none here), ``region`` the hair volume (none here)."""
+    """reconstruct.json's render_hair, render_colour and export nodes, upstream nodes replaced
+    by a synthetic head and groom: ``clear`` and ``colour`` (the guides, before and after their
+    colour) are the groom, ``load.head`` the head mesh, ``layers`` the groom's roots as
+    follicles (none here), ``region`` the hair volume (none here)."""
     rec = json.loads((GRAPHS / "reconstruct.json").read_text())
-    rename = {"colour": "groom.strands", "load.head": "head.mesh", "scalp": "scalp"}
+    rename = {"clear": "groom.strands", "colour": "groom.strands", "load.head": "head.mesh", "scalp": "scalp"}
     render = dict(rec["nodes"]["render_hair"])
     render["inputs"] = {k: rename[v] for k, v in render["inputs"].items() if v in rename}  # no grid here
+    colour = dict(rec["nodes"]["render_colour"])
+    colour["inputs"] = {k: rename.get(v, v) for k, v in colour["inputs"].items()}
     export = dict(rec["nodes"]["export"])
     export["inputs"] = {k: rename.get(v, v) for k, v in export["inputs"].items() if v != "layers"}
     return {
@@ -47,9 +50,10 @@ def render_graph(render_strands: int) -> dict:
                       "params": {"count": GUIDES, "length": 60.0, "points": 30, "waviness": 0.0}},
             "scalp": {"type": "scalp.region", "inputs": {"head": "head.mesh", "boundary": "head.scalp_boundary"}},
             "render_hair": render,
+            "render_colour": colour,
             "export": export,
         },
-        "outputs": {"groom": "export", "guides": "groom.strands", "render_hair": "render_hair.strands",
+        "outputs": {"groom": "export", "guides": "groom.strands", "render_hair": "render_colour.strands",
                     "head": "head.mesh"},
     }
 

@@ -55,7 +55,7 @@ def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
     # the same outputs; the strands come from clear_head, the last geometric step (after
     # resampling, so that no exported point lies inside the head), coloured from the
     # photographs; the render hair beside them
-    assert rec["outputs"] == {**seed["outputs"], "strands": "colour", "render_hair": "render_hair.strands",
+    assert rec["outputs"] == {**seed["outputs"], "strands": "colour", "render_hair": "render_colour.strands",
                               "photo_metrics": "photos.metrics", "report": "report"}
     assert seed["outputs"]["strands"] == "resample"
     changed = {"grow", "resample", "export"}  # growth rules; resample reads the waved strands, export the cleared
@@ -70,7 +70,7 @@ def test_reconstruct_is_the_seed_pipeline_with_its_declared_changes():
     assert rec["nodes"]["clear"]["inputs"]["strands"] == "resample"
     assert rec["nodes"]["colour"] == {**rec["nodes"]["colour"], "type": "strands.colour_from_photos",
                                       "inputs": {"capture": "load.capture", "strands": "clear", "head": "load.head"}}
-    assert rec["nodes"]["export"]["inputs"]["strands"] == "render_hair.strands"
+    assert rec["nodes"]["export"]["inputs"]["strands"] == "render_colour.strands"
     grow = rec["nodes"]["grow"]["params"]
     assert rec["inputs"]["on_exit"]["default"] != "stop" and grow["inset"] == "$inputs.inset"
 
@@ -94,20 +94,27 @@ def test_reconstruct_render_hair_from_the_guides():
     rec = json.loads((GRAPHS / "reconstruct.json").read_text())
     seed = json.loads((GRAPHS / "seed.json").read_text())
     order = list(rec["nodes"])
-    assert order.index("clear") < order.index("colour") < order.index("render_hair") < order.index("export")
+    assert order.index("clear") < order.index("colour") < order.index("render_colour") < order.index("export")
+    assert order.index("clear") < order.index("render_hair") < order.index("render_colour")
     node = rec["nodes"]["render_hair"]
     assert node["type"] == "strands.interpolate"
-    assert node["inputs"] == {"guides": "colour", "head": "load.head", "region": "scalp", "grid": "region"}
+    # shaped from the cleared guides while colour_from_photos colours them (independent work),
+    # then coloured from the coloured guides with the same weights
+    assert node["inputs"] == {"guides": "clear", "head": "load.head", "region": "scalp", "grid": "region"}
+    assert rec["nodes"]["render_colour"] == {**rec["nodes"]["render_colour"], "type": "strands.colour_from_guides",
+                                             "inputs": {"strands": "render_hair.strands", "guides": "colour",
+                                                        "guide_ids": "render_hair.guide_ids",
+                                                        "guide_weights": "render_hair.guide_weights"}}
     assert node["params"]["count"] == "$inputs.render_strands"
     # the render hair keeps to the guides' volume: the same inset from the shell as the growth
     assert node["params"]["inset"] == rec["nodes"]["grow"]["params"]["inset"] == "$inputs.inset"
     assert rec["inputs"]["render_strands"]["type"] == "integer"
     assert rec["inputs"]["render_strands"]["default"] == 100_000
     assert rec["nodes"]["export"]["inputs"] == {
-        "strands": "render_hair.strands", "guides": "render_hair.guides", "guide_ids": "render_hair.guide_ids",
+        "strands": "render_colour.strands", "guides": "render_colour.guides", "guide_ids": "render_hair.guide_ids",
         "guide_weights": "render_hair.guide_weights", "head": "load.head", "follicles": "layers"}
     # the guides stay the "strands" output (comparable with seed.json's), the render hair beside
-    assert rec["outputs"]["strands"] == "colour" and rec["outputs"]["render_hair"] == "render_hair.strands"
+    assert rec["outputs"]["strands"] == "colour" and rec["outputs"]["render_hair"] == "render_colour.strands"
     # the seed pipeline has no render hair
     assert "render_strands" not in seed["inputs"]
     assert all(n["type"] != "strands.interpolate" for n in seed["nodes"].values())
@@ -123,7 +130,7 @@ def test_demo_evaluates_guides_and_render_hair():
     assert nodes["eval"]["inputs"]["pred"] == "clear"
     assert demo["outputs"]["metrics"] == "eval.metrics"
     ev = nodes[demo["outputs"]["render_metrics"].split(".")[0]]
-    assert ev["type"] == "eval.strands" and ev["inputs"]["pred"] == "render_hair.strands"
+    assert ev["type"] == "eval.strands" and ev["inputs"]["pred"] == "render_colour.strands"
     assert ev["inputs"]["truth"] == nodes["eval"]["inputs"]["truth"]
 
 

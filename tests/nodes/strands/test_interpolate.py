@@ -7,7 +7,7 @@ from meshes import icosphere
 
 from hairgraph import NodeError
 from hairgraph.nodes.scalp import closest_points
-from hairgraph.nodes.strands import interpolate
+from hairgraph.nodes.strands import colour_from_guides, interpolate
 from hairgraph.nodes.strands._clear import _near_head
 from hairgraph.nodes.strands._interpolate import guide_weights, head_candidates, resample_fractions
 from hairgraph.nodes.types import VOXEL_HAIR, VOXEL_HEAD, Follicles, Mesh, Strands, SurfaceRegion, VoxelGrid
@@ -307,6 +307,46 @@ def test_point_colours_are_blended_root_to_tip(sphere, guides, render_follicles)
     plain = interpolate(guides, sphere, render_follicles, count=500, points=11).strands
     assert plain.point_colors is None
     np.testing.assert_array_equal(plain.points, out.points)
+
+
+def test_colour_from_guides_is_the_blend_interpolate_applies(sphere, guides, render_follicles):
+    """strands.colour_from_guides: render hair shaped from uncoloured guides, then coloured
+    from the coloured guides, equals render hair interpolated from the coloured guides, bit
+    for bit (so reconstruct.json can shape the render hair while the guides are coloured)."""
+    frac = np.tile(np.linspace(0.0, 1.0, int(guides.counts[0])), len(guides)).astype(np.float32)
+    streak = (np.arange(len(guides)) % 7 == 0).astype(np.float32)[:, None]
+    base = np.repeat(0.1 + 0.4 * streak, int(guides.counts[0]), axis=0)
+    coloured = guides.with_point_colors(base + frac[:, None] * np.array([0.5, 0.35, 0.2], np.float32))
+    direct = interpolate(coloured, sphere, render_follicles, count=500, points=11)
+    shaped = interpolate(guides, sphere, render_follicles, count=500, points=11)
+    out = colour_from_guides(shaped.strands, coloured, shaped.guide_ids, shaped.guide_weights)
+    assert out.guides is coloured
+    np.testing.assert_array_equal(out.strands.points, direct.strands.points)
+    np.testing.assert_array_equal(out.strands.point_colors, direct.strands.point_colors)
+    np.testing.assert_array_equal(out.strands.colors, direct.strands.colors)
+    assert np.ptp(out.strands.colors[:, 0]) > 0.1  # the streaks came through, not one colour
+    # per-strand colours only: blended per strand
+    plain = colour_from_guides(shaped.strands, guides, shaped.guide_ids, shaped.guide_weights).strands
+    assert plain.point_colors is None
+    np.testing.assert_array_equal(plain.colors, shaped.strands.colors)
+    # no render hair (interpolate's count 0): the coloured guides are the strands, no guides
+    none = colour_from_guides(guides, coloured, None, None)
+    assert none.strands is coloured and none.guides is None
+
+
+def test_colour_from_guides_bad_inputs_name_the_input(sphere, guides, render_follicles):
+    shaped = interpolate(guides, sphere, render_follicles, count=200, points=6)
+    with pytest.raises(NodeError) as e:
+        colour_from_guides(shaped.strands, guides, shaped.guide_ids, None)
+    assert e.value.input == "guide_weights"
+    with pytest.raises(NodeError) as e:
+        colour_from_guides(shaped.strands, guides, shaped.guide_ids[:10], shaped.guide_weights[:10])
+    assert e.value.input == "guide_ids" and "200" in str(e.value)
+    few = Strands(points=guides.points[:60], counts=guides.counts[:2], follicle_ids=guides.follicle_ids[:2],
+                  layers=guides.layers[:2], colors=guides.colors[:2])
+    with pytest.raises(NodeError) as e:
+        colour_from_guides(shaped.strands, few, shaped.guide_ids, shaped.guide_weights)
+    assert e.value.input == "guides" and "not the guides" in str(e.value)
 
 
 def _spherical_volume(inner: float, outer: float, edge: float = 1.0) -> VoxelGrid:
