@@ -177,6 +177,9 @@ def hcp_follicles(region: SurfaceRegion, spacing: float | None, count: int | Non
     """
     if not np.any(region.faces):
         raise NodeError("the follicle region has no faces", input="region")
+    if count == 0:
+        return Follicles(positions=np.zeros((0, 3), np.float32), normals=np.zeros((0, 3), np.float32),
+                         ids=np.zeros(0, np.int32), layers=np.zeros(0, np.int32), distance=np.zeros(0, np.float32))
     if count is None:
         pos, nrm = hcp_points(region, float(spacing))
     else:

@@ -91,7 +91,7 @@ def parting(capture: Capture, head: Mesh, *, ctx: Context) -> Polyline3D:
 
 @node("follicles.hcp", version=1)
 def hcp(region: SurfaceRegion, *, spacing: Annotated[float, Range(0.05, None)] = 2.0,
-        count: Annotated[int | None, Range(1, None)] = None, ctx: Context) -> Follicles:
+        count: Annotated[int | None, Range(0, None)] = None, ctx: Context) -> Follicles:
     """Follicles on the scalp region by hexagonal close packing of spheres (paper §5.1).
 
     Parameters
@@ -103,7 +103,9 @@ def hcp(region: SurfaceRegion, *, spacing: Annotated[float, Range(0.05, None)] =
         packing of the same density. Ignored when ``count`` is given.
     count : int or None
         Target number of follicles: the spacing is searched so that the packing yields at
-        least this many, and the surplus (under 1 %) is dropped evenly.
+        least this many, and the surplus (under 1 %) is dropped evenly. 0: no follicles (an
+        empty set), so that one graph input can turn their use off (reconstruct.json's render
+        roots with ``render_strands`` 0).
 
     Returns
     -------
