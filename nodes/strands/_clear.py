@@ -9,7 +9,7 @@ import numpy as np
 from hairgraph import Context, NodeError, Range, node
 from hairgraph.nodes.types import Mesh, Strands
 
-__all__ = ["clear_head", "push_out_of_mesh"]
+__all__ = ["clear_head", "push_out_of_mesh", "push_out_inside"]
 
 
 def _near_head(mesh: Mesh, points: np.ndarray, band: float) -> np.ndarray:
@@ -38,21 +38,36 @@ def _near_head(mesh: Mesh, points: np.ndarray, band: float) -> np.ndarray:
     return np.flatnonzero(near)
 
 
-def push_out_of_mesh(mesh: Mesh, points: np.ndarray, clearance: float) -> tuple[np.ndarray, int]:
+def push_out_of_mesh(mesh: Mesh, points: np.ndarray, clearance: float, *,
+                     near: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Move every point inside ``mesh`` to ``clearance`` mm outside the nearest point of its
     surface (along the outward direction from it).
 
+    ``near``: the indices of the points that may lie inside (a superset, e.g. from
+    :func:`hairgraph.nodes.strands._interpolate.head_candidates`), when the caller has them;
+    None: found here on the voxelised head.
+
     Returns the moved points (a float copy) and how many moved."""
+    pts = np.array(points, np.float64)
+    _, moved = push_out_inside(mesh, pts, clearance, near=near)
+    return pts, int(len(moved))
+
+
+def push_out_inside(mesh: Mesh, pts: np.ndarray, clearance: float, *,
+                    near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`push_out_of_mesh` in place on a float64 array: returns the indices of the points
+    that were inside (and moved) and of those whose last push the parity test still finds
+    inside (almost always none)."""
     from hairgraph.nodes.scalp import closest_points
     from hairgraph.nodes.voxels import inside_mesh
 
-    pts = np.array(points, np.float64)
-    cand = _near_head(mesh, pts, 0.0)
+    none = np.zeros(0, np.int64)
+    cand = _near_head(mesh, pts, 0.0) if near is None else np.asarray(near, np.int64)
     if len(cand) == 0:
-        return pts, 0
+        return none, none
     idx = cand[inside_mesh(mesh, pts[cand])]
     if len(idx) == 0:
-        return pts, 0
+        return none, none
     c, f, d = closest_points(mesh, pts[idx])
     # outward: from the point (inside) to the surface; the face normal where the point lies
     # (almost) on the surface
@@ -63,15 +78,18 @@ def push_out_of_mesh(mesh: Mesh, points: np.ndarray, clearance: float) -> tuple[
     pushed = c + clearance * direction
     # ray parity can misjudge a point a hair's breadth from the surface (a ray through an
     # edge): a pushed point the test still finds inside went the wrong way, so it goes the
-    # other way; one still inside then takes its face's outward normal
-    for attempt in range(2):
-        wrong = np.flatnonzero(inside_mesh(mesh, pushed))
-        if len(wrong) == 0:
+    # other way; one still inside then takes its face's outward normal. Only the points a
+    # round moved are tested again.
+    test = np.arange(len(idx))
+    for attempt in range(3):
+        wrong = test[inside_mesh(mesh, pushed[test])] if len(test) else test
+        if len(wrong) == 0 or attempt == 2:
             break
         direction[wrong] = -direction[wrong] if attempt == 0 else mesh.face_normals()[f[wrong]]
         pushed[wrong] = c[wrong] + clearance * direction[wrong]
+        test = wrong
     pts[idx] = pushed
-    return pts, int(len(idx))
+    return idx, idx[wrong]
 
 
 @node("strands.clear_head", version=2)

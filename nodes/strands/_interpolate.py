@@ -287,7 +287,7 @@ def keep_in_volume(grid: VoxelGrid, points: np.ndarray, *, chunk: int = 1 << 20)
     edge_voxels = hair & ~ndimage.binary_erosion(hair, border_value=0)
     centres = grid.centers(np.argwhere(edge_voxels))
     q = pts[bad].astype(np.float64)
-    _, near = cKDTree(centres).query(q)
+    _, near = cKDTree(centres).query(q, workers=2)  # the answer does not depend on the threads
     c = centres[near]
     half = 0.5 * grid.edge * (1.0 - 1e-3)
     pts[bad] = c + np.clip(q - c, -half, half)
@@ -550,9 +550,7 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
     from hairgraph.nodes.follicles import even_subset, hcp_follicles, interpolate_normals
     from hairgraph.nodes.scalp import closest_points
 
-    from hairgraph.nodes.voxels import inside_mesh
-
-    from ._clear import push_out_of_mesh
+    from ._clear import push_out_inside
 
     if len(head.faces) == 0:
         raise NodeError("the head mesh has no faces", input="head")
@@ -655,19 +653,19 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
         del body, moved_pts
         ctx.log.info("interpolate: %d points outside the hair volume moved into it", moved_vol)
     cand = head_candidates(head, flat)
-    pushed = flat.copy()
-    pushed[cand], moved_head = push_out_of_mesh(head, flat[cand], clearance)
-    # a point pushed out of a fold of the surface (an ear against the head) can land inside
-    # another part of it: the moved points are tested again and pushed on from where they are
-    moved = cand[np.any(pushed[cand] != flat[cand], axis=1)]
+    near = flat[cand].astype(np.float64)
+    # every pushed point is tested again: one pushed out of a fold of the surface (an ear
+    # against the head) can land inside another part of it, and is pushed on from there
+    moved, still = push_out_inside(head, near, clearance, near=np.arange(len(cand)))
+    moved_head = len(moved)
     for _ in range(4):
-        still = moved[inside_mesh(head, pushed[moved])] if len(moved) else moved
         if len(still) == 0:
             break
-        pushed[still], _ = push_out_of_mesh(head, pushed[still].astype(np.float64), clearance)
-        moved = still
+        _, still = push_out_inside(head, near, clearance, near=still)
     else:
         ctx.log.warning("interpolate: %d points still inside the head after 4 pushes", len(still))
+    pushed = flat.copy()
+    pushed[cand] = near
     ctx.log.info("interpolate: %d of %d points inside the head moved to %.2f mm outside it", moved_head,
                  len(flat), clearance)
     ctx.progress(3, 4, "strand attributes")

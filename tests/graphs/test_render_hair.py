@@ -32,7 +32,8 @@ def render_graph(render_strands: int) -> dict:
     colour) are the groom, ``load.head`` the head mesh, ``layers`` the groom's roots as
     follicles (none here), ``region`` the hair volume (none here)."""
     rec = json.loads((GRAPHS / "reconstruct.json").read_text())
-    rename = {"clear": "groom.strands", "colour": "groom.strands", "load.head": "head.mesh", "scalp": "scalp"}
+    rename = {"clear": "groom.strands", "colour": "groom.strands", "load.head": "head.mesh", "scalp": "scalp",
+              "render_roots": "render_roots"}
     render = dict(rec["nodes"]["render_hair"])
     render["inputs"] = {k: rename[v] for k, v in render["inputs"].items() if v in rename}  # no grid here
     colour = dict(rec["nodes"]["render_colour"])
@@ -49,6 +50,7 @@ def render_graph(render_strands: int) -> dict:
             "groom": {"type": "synthetic.groom", "inputs": {"head": "head.head"},
                       "params": {"count": GUIDES, "length": 60.0, "points": 30, "waviness": 0.0}},
             "scalp": {"type": "scalp.region", "inputs": {"head": "head.mesh", "boundary": "head.scalp_boundary"}},
+            "render_roots": rec["nodes"]["render_roots"],
             "render_hair": render,
             "render_colour": colour,
             "export": export,

@@ -100,7 +100,11 @@ def test_reconstruct_render_hair_from_the_guides():
     assert node["type"] == "strands.interpolate"
     # shaped from the cleared guides while colour_from_photos colours them (independent work),
     # then coloured from the coloured guides with the same weights
-    assert node["inputs"] == {"guides": "clear", "head": "load.head", "region": "scalp", "grid": "region"}
+    assert node["inputs"] == {"guides": "clear", "head": "load.head", "follicles": "render_roots", "grid": "region"}
+    # its roots packed on the scalp region by a node of their own (beside the flow and growth)
+    assert rec["nodes"]["render_roots"] == {**rec["nodes"]["render_roots"], "type": "follicles.hcp",
+                                            "inputs": {"region": "scalp"},
+                                            "params": {"count": "$inputs.render_strands"}}
     assert rec["nodes"]["render_colour"] == {**rec["nodes"]["render_colour"], "type": "strands.colour_from_guides",
                                              "inputs": {"strands": "render_hair.strands", "guides": "colour",
                                                         "guide_ids": "render_hair.guide_ids",
