@@ -4,10 +4,9 @@ against the true shell of a synthetic capture, at 5, 8 and 12 views.
 The scene is what ``synthetic.capture`` photographs: ``synthetic.head`` (defaults) and a
 ``synthetic.groom`` (``--strands`` strands), its true shell (``synthetic._shell.hair_shell``,
 the closed surface around strands and head that ``synthetic.capture`` gives as
-``hair_shell``) and the five cameras of ``synthetic._capture.five_cameras`` at
-``--width`` x ``--height``. More views (8, 12) are built here, not in ``nodes/synthetic``
-(whose cached captures must not change): the same framing rule (``five_cameras``' code,
-looking at the same target from the same distance) from more directions:
+``hair_shell``) and the cameras of ``synthetic.capture``'s ``views`` 5, 8 and 12
+(:func:`hairgraph.nodes.synthetic.rig_cameras`) at ``--width`` x ``--height``: the same
+framing rule, looking at the same target from the same distance, from more directions:
 
 - 8 views: the five, and three from 40 degrees above the horizon at azimuths 45, 165 and
   285 degrees (0 = the front, +X = the subject's left = 90).
@@ -45,36 +44,11 @@ from hairgraph.nodes.shell._visual_hull import (carve_numpy, carve_opencl, hull_
                                                 mesh_silhouette, visual_hull_mesh)
 from hairgraph.nodes.types import Capture, Image, View
 
-#: extra view directions (azimuth from the front toward +X, elevation), degrees
-EXTRA_8 = ((45.0, 40.0), (165.0, 40.0), (285.0, 40.0))
-EXTRA_12 = EXTRA_8 + ((45.0, 0.0), (135.0, 0.0), (225.0, 0.0), (315.0, 0.0))
-
-
 def frame_points(head, strands) -> np.ndarray:
     """What synthetic.capture frames: the strands and the head above 10 mm under the chin."""
     mesh = head.mesh
     chin = min(v[1] for v in head.landmarks.values())
     return np.vstack([np.asarray(strands.points, np.float64), mesh.vertices[mesh.vertices[:, 1] > chin - 10.0]])
-
-
-def cameras(points, directions, *, width: int, height: int, distance: float = 2500.0, fill: float = 0.9):
-    """Cameras framing ``points`` from each (azimuth, elevation) direction, by
-    ``five_cameras``' rule (same target, distance and fill)."""
-    from hairgraph.nodes.camera import look_at
-
-    pts = np.asarray(points, np.float64)
-    target = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    out = {}
-    for az, el in directions:
-        a, e = np.radians(az), np.radians(el)
-        direction = np.array([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)])
-        eye = target + distance * direction
-        probe = look_at(eye, target, (0.0, 1.0, 0.0), focal_px=1.0, width=width, height=height)
-        xn = probe.to_camera(pts)
-        xn = xn[:, :2] / xn[:, 2:3]
-        focal = fill * min(width / (2 * np.abs(xn[:, 0]).max()), height / (2 * np.abs(xn[:, 1]).max()))
-        out[f"az{az:g}_el{el:g}"] = look_at(eye, target, (0.0, 1.0, 0.0), focal_px=focal, width=width, height=height)
-    return out
 
 
 def bare_capture(cams: dict, silhouettes) -> Capture:
@@ -116,7 +90,7 @@ def main() -> None:
 
     from hairgraph.nodes import _opencl
     from hairgraph.nodes.synthetic import groom, head
-    from hairgraph.nodes.synthetic._capture import five_cameras
+    from hairgraph.nodes.synthetic import rig_cameras
     from hairgraph.nodes.synthetic._shell import hair_shell
 
     t0 = time.perf_counter()
@@ -125,7 +99,7 @@ def main() -> None:
     truth = hair_shell(g.strands, h.mesh)
     chin = min(v[1] for v in h.landmarks.values())
     frame = frame_points(h, g.strands)
-    cams5 = five_cameras(frame, width=args.width, height=args.height)
+    cams5 = rig_cameras(frame, width=args.width, height=args.height, views=5)
     print(f"scene: head {len(h.mesh.faces)} faces, {args.strands} strands, true shell {len(truth.faces)} faces "
           f"({time.perf_counter() - t0:.0f} s); views {args.width} x {args.height}, voxels {args.voxel:g} mm")
 
@@ -168,9 +142,7 @@ def main() -> None:
     # ---------------------------------------------------------------- error, 5 / 8 / 12 views
     print(f"\nerror above the chin (y > {chin:.0f} mm), mm: hull->truth mean / p95, truth->hull mean / p95, "
           f"truth outside the hull by > 1 voxel / by > 4 mm")
-    extra8 = cameras(frame, EXTRA_8, width=args.width, height=args.height)
-    extra12 = cameras(frame, EXTRA_12, width=args.width, height=args.height)
-    sets = {5: cams5, 8: {**cams5, **extra8}, 12: {**cams5, **extra12}}
+    sets = {n: rig_cameras(frame, width=args.width, height=args.height, views=n) for n in (5, 8, 12)}
     for n, cams in sets.items():
         sil = sil5 if n == 5 else silhouettes(cams)
         hull, _ = visual_hull_mesh(bare_capture(cams, sil), voxel_size=args.voxel, use_head=False)

@@ -14,7 +14,8 @@ import numpy as np
 
 from ..types import Camera, Capture, Follicles, HeadModel, Image, Strands, View
 
-__all__ = ["PHOTO_LIGHTS", "VIEW_DIRECTIONS", "five_cameras", "perturb_camera", "build_capture", "truth_follicles"]
+__all__ = ["PHOTO_LIGHTS", "VIEW_DIRECTIONS", "EXTRA_VIEWS", "five_cameras", "rig_cameras", "perturb_camera",
+           "build_capture", "truth_follicles"]
 
 # Studio lighting in camera coordinates (x right, y down, z forward; direction toward the
 # light, intensity): a key light close to the lens, so that the shadows hair casts on the
@@ -51,6 +52,37 @@ def five_cameras(points: np.ndarray, *, width: int, height: int, distance: float
         span_y = 2 * np.abs(xn[:, 1]).max()
         focal = fill * min(width / span_x, height / span_y)
         cams[name] = look_at(eye, target, up, focal_px=focal, width=width, height=height)
+    return cams
+
+
+#: views added to the five, (azimuth from the front toward +X, elevation) in degrees: 8 views
+#: add three from 40 degrees above the horizon between the five's, 12 four more at head height
+#: on the diagonals
+EXTRA_VIEWS = {5: (), 8: ((45.0, 40.0), (165.0, 40.0), (285.0, 40.0))}
+EXTRA_VIEWS[12] = EXTRA_VIEWS[8] + ((45.0, 0.0), (135.0, 0.0), (225.0, 0.0), (315.0, 0.0))
+
+
+def rig_cameras(points: np.ndarray, *, width: int, height: int, views: int = 5, distance: float = 2500.0,
+                fill: float = 0.9) -> dict[str, Camera]:
+    """The five cameras (:func:`five_cameras`) and, for ``views`` 8 or 12, those of
+    :data:`EXTRA_VIEWS`, named ``az<azimuth>_el<elevation>``, each by the same rule (the same
+    target and distance, framing ``points`` to ``fill`` of the image's limiting side)."""
+    from ..camera import look_at
+
+    if views not in EXTRA_VIEWS:
+        raise ValueError(f"views must be one of {sorted(EXTRA_VIEWS)}, got {views}")
+    cams = five_cameras(points, width=width, height=height, distance=distance, fill=fill)
+    pts = np.asarray(points, np.float64)
+    target = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    for az, el in EXTRA_VIEWS[views]:
+        a, e = np.radians(az), np.radians(el)
+        eye = target + distance * np.array([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)])
+        probe = look_at(eye, target, (0.0, 1.0, 0.0), focal_px=1.0, width=width, height=height)
+        xn = probe.to_camera(pts)
+        xn = xn[:, :2] / xn[:, 2:3]
+        focal = fill * min(width / (2 * np.abs(xn[:, 0]).max()), height / (2 * np.abs(xn[:, 1]).max()))
+        cams[f"az{az:g}_el{el:g}"] = look_at(eye, target, (0.0, 1.0, 0.0), focal_px=focal, width=width,
+                                             height=height)
     return cams
 
 
@@ -105,7 +137,8 @@ def build_capture(head: HeadModel, strands: Strands, parting: np.ndarray, *, wid
                   height: int = 1944, shell_kind: str = "mesh", camera_noise_deg: float = 0.0,
                   camera_noise_mm: float = 0.0, landmark_noise_px: float = 0.0, sensor_noise: float = 0.01,
                   hair_width: float = 0.08, render_params: dict | None = None, seed: int = 0,
-                  backend: str = "auto", progress=None) -> tuple[Capture, dict]:
+                  backend: str = "auto", views: int = 5, head_masks: bool = False,
+                  progress=None) -> tuple[Capture, dict]:
     """Render and assemble a capture (see ``synthetic.capture``); also returns the extra
     ground-truth layers (relative path -> bytes)."""
     from ..render import rasterize_mesh, render_strands
@@ -116,14 +149,14 @@ def build_capture(head: HeadModel, strands: Strands, parting: np.ndarray, *, wid
     pts = np.asarray(strands.points, np.float64)
     chin = min(v[1] for v in head.landmarks.values()) if head.landmarks else mesh.vertices[:, 1].min()
     frame = np.vstack([pts, mesh.vertices[mesh.vertices[:, 1] > chin - 10.0]])
-    cams = five_cameras(frame, width=width, height=height)
+    cams = rig_cameras(frame, width=width, height=height, views=views)
     render_params = dict(render_params or {})
     render_params.setdefault("width_mm", hair_width)
     render_params.setdefault("lights", PHOTO_LIGHTS)
     render_params.setdefault("ambient", PHOTO_AMBIENT)
     strands_render = dataclasses.replace(strands, widths=None)  # drawn hair_width wide, not hair-thin
 
-    views = []
+    shown = []
     total = len(cams) + 1
     for k, (name, cam) in enumerate(cams.items()):
         if progress is not None:
@@ -142,7 +175,10 @@ def build_capture(head: HeadModel, strands: Strands, parting: np.ndarray, *, wid
         lm2d = {n: [float(u), float(v)] for n, (u, v), s in zip(names, uv, seen) if s}
         written = perturb_camera(cam, rng, degrees=camera_noise_deg, mm=camera_noise_mm)
         image = Image(_photograph(rgba, rng, sensor_noise), "sRGB", f"{name}.png")
-        views.append(View(name=name, image=image, camera=written, mask=mask, landmarks=lm2d))
+        # the rest of the head (skin, face, ears, neck down to the mesh's cut): where the
+        # head is in front of the background and not under the hair mask
+        head_mask = (np.isfinite(raster.depth) & ~mask) if head_masks else None
+        shown.append(View(name=name, image=image, camera=written, mask=mask, landmarks=lm2d, head_mask=head_mask))
 
     if progress is not None:
         progress(total - 1, total, "shell and traces")
@@ -155,7 +191,7 @@ def build_capture(head: HeadModel, strands: Strands, parting: np.ndarray, *, wid
     top = cams["top"]
     stroke = top.project(np.asarray(parting, np.float64))
     stroke = stroke + landmark_noise_px * rng.normal(size=stroke.shape)
-    capture = Capture(views=tuple(views), head=mesh, shell=shell, traces=traces,
+    capture = Capture(views=tuple(shown), head=mesh, shell=shell, traces=traces,
                       scalp_boundary=np.asarray(head.scalp_boundary, np.float64), parting_view="top",
                       parting_stroke=stroke.astype(np.float64),
                       landmarks={k: [float(x) for x in v] for k, v in head.landmarks.items()})

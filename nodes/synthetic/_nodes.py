@@ -167,6 +167,8 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
             sensor_noise: Annotated[float, Range(0.0, 0.2)] = 0.01,
             hair_width: Annotated[float, Range(0.005, 2.0)] = 0.2,
             shadow_density: Annotated[float, Range(0.0, 10.0)] = 1.0,
+            views: Literal[5, 8, 12] = 5,
+            head_masks: bool = False,
             folder: str = "capture",
             seed: int = 0,
             backend: Literal["auto", "numpy", "opencl"] = "auto",
@@ -199,6 +201,15 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
         several real hairs, so it is wider than a single hair.
     shadow_density : float
         Optical density of hair per mm for self-shadowing (``render.strands``).
+    views : {5, 8, 12}
+        The paper's five views; 8 adds three from 40 degrees above the horizon at azimuths
+        45, 165 and 285 degrees (from the front toward the subject's left), 12 four more at
+        head height at 45, 135, 225 and 315 degrees (named ``az<azimuth>_el<elevation>``),
+        all framed by the same rule (:func:`hairgraph.nodes.synthetic.rig_cameras`), for
+        studying how results improve with views (``shell.visual_hull``).
+    head_masks : bool
+        Also give each view a head mask (``<name>_head_mask.png``): the head mesh's pixels
+        not under the hair mask (skin, face, ears, neck), as a studio's segmentation would.
     folder : str
         Folder (relative) the capture's files are named under in ``files``; "" for none.
     seed : int
@@ -209,8 +220,9 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
     Returns
     -------
     SyntheticCaptureOutputs
-        ``capture`` (five views front, left, right, back, top: sRGB images, cameras, hair
-        masks from the render's coverage, visible 2D landmarks; the head, the shell or
+        ``capture`` (five views front, left, right, back, top, or ``views``: sRGB images,
+        cameras, hair masks from the render's coverage, head masks with ``head_masks``,
+        visible 2D landmarks; the head, the shell or
         traces, scalp boundary, parting stroke, 3D landmarks) and ``files``: the capture
         folder per contracts.md (``capture.json``, images, masks, meshes) plus the ground
         truth as USD under ``truth/`` (``truth/groom.usda`` with its ``layers/``), all
@@ -234,16 +246,16 @@ def capture(head: HeadModel, strands: Strands, parting: Polyline3D | None = None
 
     if len(strands) == 0:
         raise NodeError("the groom has no strands", input="strands")
-    # five photographs and masks kept (16 bytes a pixel each) and one render's buffers
-    # (about 64 bytes a pixel) at a time
-    ctx.check_memory(float(width) * height * (5 * 16 + 64), what=f"five {width} x {height} photographs",
+    # every view's photograph and masks kept (17 bytes a pixel each) and one render's
+    # buffers (about 64 bytes a pixel) at a time
+    ctx.check_memory(float(width) * height * (views * 17 + 64), what=f"{views} {width} x {height} photographs",
                      input="width")
     curve = np.asarray(head.parting if parting is None else parting.points, np.float64)
     cap, truth = build_capture(head, strands, curve, width=width, height=height, shell_kind=shell,
                                camera_noise_deg=camera_noise_deg, camera_noise_mm=camera_noise_mm,
                                landmark_noise_px=landmark_noise_px, sensor_noise=sensor_noise,
                                hair_width=hair_width, render_params={"shadow_density": shadow_density},
-                               seed=seed, backend=backend,
+                               seed=seed, backend=backend, views=views, head_masks=head_masks,
                                progress=lambda done, total, msg: ctx.progress(done, total, msg))
     prefix = folder.strip("/") + "/" if folder.strip("/") else ""
     files = capture_files(cap).merged([Files.from_mapping(truth)])

@@ -151,3 +151,39 @@ def test_photographs_beyond_the_memory_budget_are_refused_before_rendering(synth
     with pytest.raises(NodeError) as e:  # the schema's maximum: 16384 x 16384, about 38 GB
         capture(synthetic_head, small_groom.strands, small_groom.parting, width=16384, height=16384, folder="")
     assert e.value.input == "width" and "memory budget" in str(e.value)
+
+
+def test_more_views_and_head_masks(synthetic_head, small_groom, shot, tmp_path):
+    """views=8 / 12 add cameras by the five's framing rule (the five unchanged); head_masks
+    gives each view the head's pixels outside the hair mask, written and read back."""
+    from hairgraph.nodes.capture import write_capture
+    from hairgraph.nodes.render import rasterize_mesh
+
+    more = capture(synthetic_head, small_groom.strands, small_groom.parting, width=324, height=243, views=8,
+                   head_masks=True, folder="", backend="numpy").capture
+    names = [v.name for v in more.views]
+    assert names == VIEWS + ["az45_el40", "az165_el40", "az285_el40"]
+    five = capture(synthetic_head, small_groom.strands, small_groom.parting, width=324, height=243,
+                   folder="", backend="numpy").capture
+    for a, b in zip(five.views, more.views):  # the first five are the five
+        np.testing.assert_array_equal(a.camera.R, b.camera.R)
+        np.testing.assert_array_equal(a.image.pixels, b.image.pixels)
+        assert a.head_mask is None
+    up = more.view("az45_el40")
+    centre = up.camera.center - 0.5 * (small_groom.strands.points.min(axis=0) + small_groom.strands.points.max(axis=0))
+    elevation = np.degrees(np.arcsin(centre[1] / np.linalg.norm(centre)))
+    assert abs(elevation - 40.0) < 1.0 and centre[0] > 0 and centre[2] > 0  # above, front-left
+    for v in more.views:
+        head = np.isfinite(rasterize_mesh(more.head, v.camera).depth)
+        assert v.head_mask.shape == v.mask.shape and not np.any(v.head_mask & v.mask)
+        np.testing.assert_array_equal(v.head_mask | v.mask, head | v.mask)
+    front = more.view("front")
+    assert 0.05 < front.head_mask.mean() < 0.6  # the face shows
+    write_capture(more, tmp_path / "cap")
+    loaded = load_capture(tmp_path / "cap")
+    assert [v.name for v in loaded.views] == names
+    for a, b in zip(more.views, loaded.views):
+        np.testing.assert_array_equal(a.head_mask, b.head_mask)
+    twelve = capture(synthetic_head, small_groom.strands, small_groom.parting, width=160, height=120, views=12,
+                     folder="", backend="numpy").capture
+    assert len(twelve.views) == 12 and twelve.views[-1].name == "az315_el0"
