@@ -6,7 +6,8 @@ from typing import Literal, NamedTuple
 
 from hairgraph import Context, Files, Folder, node
 
-from ..types import Capture, Mesh, Polyline3D
+from ..types import Capture, Mesh, Polyline3D, SurfaceRegion
+from ._complete import complete_capture
 from ._load import load_capture, require
 from ._write import capture_files
 
@@ -134,6 +135,58 @@ def unpack(capture: Capture) -> CaptureOutputs:
     """
     head, boundary = _parts(capture, "capture", "capture.unpack")
     return CaptureOutputs(capture, head, Polyline3D(boundary, closed=True))
+
+
+@node("capture.complete", version=1)
+def complete(capture: Capture, head: Mesh | None = None, shell: Mesh | None = None,
+             scalp: SurfaceRegion | None = None, parting: Polyline3D | None = None, *,
+             ctx: Context) -> CaptureOutputs:
+    """A capture with the parts it lacks filled in from ones found in its photographs, as
+    ``capture.load`` gives a complete capture folder.
+
+    Parameters
+    ----------
+    capture : Capture
+        A capture (``capture.read``), with or without a head mesh, shell or traces, scalp
+        boundary and parting.
+    head : Mesh, optional
+        The head where the capture has no ``head_mesh`` (``mesh.fit_template``).
+    shell : Mesh, optional
+        The hair shell where it has neither ``hair_shell`` nor ``hair_traces``
+        (``shell.visual_hull``).
+    scalp : SurfaceRegion, optional
+        The follicle region where it has no ``scalp_boundary`` (``scalp.from_photos``): its
+        outer boundary loop becomes the capture's scalp boundary.
+    parting : Polyline3D, optional
+        The parting on the head where it has none (``follicles.find_parting``): projected
+        into the view that looks down on it most squarely, it becomes the capture's parting
+        stroke.
+
+    Returns
+    -------
+    CaptureOutputs
+        ``capture`` (the completed capture), ``head`` and ``scalp_boundary``, so that a
+        pipeline written against ``capture.load`` runs unchanged on it.
+
+    Notes
+    -----
+    Issue 16: every hand-made part the capture has wins; a found part is used only where
+    the capture lacks it (the log names which). A part the capture lacks and no input gives
+    is an error naming that input. ``capture.write`` writes the completed capture as a
+    folder, to look at or correct by hand and run again with ``capture.load``. Not in the
+    paper, whose inputs these parts are (§2, §3).
+
+    Examples
+    --------
+    >>> out = complete(capture, head=fitted, shell=hull, scalp=region, parting=line)  # doctest: +SKIP
+    >>> out.capture.head is fitted  # doctest: +SKIP
+    True
+    """
+    done, filled = complete_capture(capture, head=head, shell=shell, scalp=scalp, parting=parting)
+    given = [name for name in ("head_mesh", "hair_shell", "scalp_boundary", "parting") if name not in filled]
+    ctx.log.info("complete: %s from the photographs%s", ", ".join(filled) or "nothing",
+                 f"; the capture's own {', '.join(given)}" if given else "")
+    return unpack(done)
 
 
 @node("capture.write", version=1)
