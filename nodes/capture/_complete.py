@@ -10,7 +10,7 @@ from hairgraph import NodeError
 
 from ..types import Capture, Mesh, Polyline3D, SurfaceRegion
 
-__all__ = ["complete_capture", "region_boundary", "parting_stroke"]
+__all__ = ["complete_capture", "region_boundary", "parting_stroke", "views_only"]
 
 
 def region_boundary(region: SurfaceRegion) -> np.ndarray:
@@ -91,3 +91,10 @@ def complete_capture(capture: Capture, *, head: Mesh | None = None, shell: Mesh 
         changes["parting_view"], changes["parting_stroke"] = view, stroke
         filled.append("parting")
     return (dataclasses.replace(capture, **changes) if changes else capture), filled
+
+
+def views_only(capture: Capture) -> Capture:
+    """The capture's views (photographs, masks, head masks, cameras, 2D landmarks) and 3D
+    landmarks, without its head mesh, shell or traces, scalp boundary and parting."""
+    return dataclasses.replace(capture, head=None, shell=None, traces=None, scalp_boundary=np.zeros((0, 3)),
+                               parting_view="", parting_stroke=np.zeros((0, 2)))

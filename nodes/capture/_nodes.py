@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from typing import Literal, NamedTuple
 
 from hairgraph import Context, Files, Folder, node
 
 from ..types import Capture, Mesh, Polyline3D, SurfaceRegion
-from ._complete import complete_capture
+from ._complete import complete_capture, views_only
 from ._load import load_capture, require
 from ._write import capture_files
 
@@ -187,6 +189,44 @@ def complete(capture: Capture, head: Mesh | None = None, shell: Mesh | None = No
     ctx.log.info("complete: %s from the photographs%s", ", ".join(filled) or "nothing",
                  f"; the capture's own {', '.join(given)}" if given else "")
     return unpack(done)
+
+
+@node("capture.views_only", version=1)
+def photographs_only(capture: Capture, *, landmarks: bool = True, ctx: Context) -> Capture:
+    """What a capture of photographs alone has: its views and (optionally) its 3D landmarks,
+    without the head mesh, shell or traces, scalp boundary and parting.
+
+    Parameters
+    ----------
+    capture : Capture
+        Any capture (e.g. ``synthetic.capture``'s, whose truth then measures what a graph
+        such as ``graphs/photos_only.json`` makes of its photographs).
+    landmarks : bool
+        Keep the 3D landmarks (a studio that calibrates its cameras on the subject's face
+        has them); False drops them, leaving the views' 2D landmarks.
+
+    Returns
+    -------
+    Capture
+        The views (photographs, hair and head masks, cameras, 2D landmarks) and the 3D
+        landmarks, ``head`` None, no shell or traces, no scalp boundary, no parting.
+
+    Notes
+    -----
+    Issue 16. The same views as ``capture`` (bit for bit), so a reconstruction from them
+    compares with one from the whole capture.
+
+    Examples
+    --------
+    >>> bare = photographs_only(capture)  # doctest: +SKIP
+    >>> bare.head is None and bare.parting_view == ""  # doctest: +SKIP
+    True
+    """
+    out = views_only(capture)
+    if not landmarks:
+        out = dataclasses.replace(out, landmarks={})
+    ctx.log.info("views only: %d views%s", len(out.views), f", {len(out.landmarks)} 3D landmarks" if out.landmarks else "")
+    return out
 
 
 @node("capture.write", version=1)

@@ -101,3 +101,13 @@ def test_region_boundary_is_the_outer_loop(full):
     loop = region_boundary(holed)
     ring = np.linalg.norm(loop[:, [0, 2]], axis=1)
     assert ring.min() > 0.8 * np.linalg.norm(full.scalp_boundary[:, [0, 2]], axis=1).min()
+
+
+def test_views_only_keeps_the_views_bit_for_bit(full):
+    from hairgraph.nodes.capture import photographs_only
+
+    bare_cap = photographs_only(full)
+    assert bare_cap.head is None and bare_cap.shell is None and bare_cap.traces is None
+    assert bare_cap.scalp_boundary.shape == (0, 3) and bare_cap.parting_view == ""
+    assert bare_cap.views is full.views and bare_cap.landmarks == full.landmarks
+    assert photographs_only(full, landmarks=False).landmarks == {}
