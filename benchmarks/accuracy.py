@@ -3,6 +3,7 @@
     python benchmarks/accuracy.py [--graph graphs/seed.json] [--strands 23000] [--paper-size]
                                   [--cases straight-centre,...] [--out DIR] [--json FILE] [--report]
                                   [--input NAME=VALUE ...] [--set NODE.PARAM=JSON ...] [--render-hair]
+                                  [--photos-only]
 
 For each case a synthetic head and ground-truth groom are made (``synthetic.head``,
 ``synthetic.groom``), photographed into a capture folder (``synthetic.capture``), and the
@@ -12,6 +13,11 @@ them with the ground truth (contracts.md, "Strand accuracy metrics"), with the c
 head and shell for the region metrics. Both stages run through the engine, so a rerun
 reuses the cache. Prints one table row per case (markdown, for the README) and each case's
 full table; ``--json`` writes every metric, ``--report`` each case's HTML report.
+
+``--photos-only``: the capture is also written as its views alone (``capture.views_only``,
+under OUT/CASE/photos: photographs, hair and head masks, cameras, landmarks), and the graph
+runs on that folder (``graphs/photos_only.json`` finds the head, shell, scalp and parting in
+the photographs); the metrics use the full capture's head and shell, as for any graph.
 
 ``--render-hair``: a graph with render hair (graphs/reconstruct.json: ``strands.interpolate``
 on the cleared reconstruction, output ``render_hair``, count from its ``render_strands``
@@ -56,8 +62,10 @@ TARGET_CASES = ("straight-centre", "bob-side", "wavy")
 
 
 def synthetic_graph(head_params: dict, groom_params: dict, *, strands: int, width: int, height: int,
-                    seed: int) -> dict:
-    """Head -> groom -> capture folder, as a graph document (outputs: the folder and the truth)."""
+                    seed: int, photos_only: bool = False) -> dict:
+    """Head -> groom -> capture folder, as a graph document (outputs: the folder and the truth);
+    ``photos_only``: the capture with head masks, and its views alone (``capture.views_only``)
+    as a second folder, ``photos``."""
     return {
         "format": "hairgraph/1",
         "description": "accuracy suite: a synthetic capture with its ground truth",
@@ -67,9 +75,15 @@ def synthetic_graph(head_params: dict, groom_params: dict, *, strands: int, widt
                       "params": {**groom_params, "count": strands, "seed": seed}},
             "capture": {"type": "synthetic.capture",
                         "inputs": {"head": "head.head", "strands": "groom.strands", "parting": "groom.parting"},
-                        "params": {"width": width, "height": height, "seed": seed, "folder": "capture"}},
+                        "params": {"width": width, "height": height, "seed": seed, "folder": "capture",
+                                   **({"head_masks": True} if photos_only else {})}},
+            **({"bare": {"type": "capture.views_only", "inputs": {"capture": "capture.capture"}},
+                "bare_files": {"type": "capture.write", "inputs": {"capture": "bare"}},
+                "photos": {"type": "files.under", "inputs": {"files": "bare_files"}, "params": {"folder": "photos"}}}
+               if photos_only else {}),
         },
-        "outputs": {"capture_folder": "capture.files", "truth": "groom.strands"},
+        "outputs": {"capture_folder": "capture.files", "truth": "groom.strands",
+                    **({"photos_folder": "photos"} if photos_only else {})},
     }
 
 
@@ -95,7 +109,7 @@ def render_summary(metrics: dict) -> dict:
 
 def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out: pathlib.Path,
              report: bool, log, seed_inputs: dict | None = None, graph: pathlib.Path = SEED_GRAPH,
-             overrides: dict | None = None, render_hair: bool = False) -> dict:
+             overrides: dict | None = None, render_hair: bool = False, photos_only: bool = False) -> dict:
     from hairgraph.nodes.capture import load_capture
     from hairgraph.nodes.eval import report_files, strand_metrics
     from hairgraph.nodes.voxels import inside_mesh
@@ -104,10 +118,11 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
     case_dir = out / name
     t0 = time.perf_counter()
     synth = hairgraph.execute(synthetic_graph(head_params, groom_params, strands=strands, width=width,
-                                              height=height, seed=seed), out_dir=case_dir)
+                                              height=height, seed=seed, photos_only=photos_only), out_dir=case_dir)
+    source = case_dir / ("photos" if photos_only else "capture")
     truth = synth.outputs["truth"]
     t1 = time.perf_counter()
-    recon = hairgraph.execute(graph, overrides=overrides, inputs={**(seed_inputs or {}), "capture": str(case_dir / "capture"),
+    recon = hairgraph.execute(graph, overrides=overrides, inputs={**(seed_inputs or {}), "capture": str(source),
                                                      "strands": strands},
                               out_dir=case_dir / "reconstruction",
                               outputs=["strands", "groom"] + (["render_hair"] if render_hair else []),
@@ -128,7 +143,7 @@ def run_case(name: str, *, strands: int, width: int, height: int, seed: int, out
     metrics["case"] = {"name": name, "head": head_params, "groom": groom_params, "strands": strands,
                        "graph": str(graph.relative_to(ROOT) if graph.is_relative_to(ROOT) else graph),
                        "seed_graph_inputs": dict(seed_inputs or {}), "overrides": dict(overrides or {}),
-                       "photo_size": [width, height], "seed": seed,
+                       "photo_size": [width, height], "seed": seed, "photos_only": photos_only,
                        "seconds": {"synthetic": t1 - t0, "reconstruction": t2 - t1, "metrics": t3 - t2}}
     log(f"{name}: synthetic {t1 - t0:.0f} s, reconstruction {t2 - t1:.0f} s, metrics {t3 - t2:.0f} s")
     if report:
@@ -179,6 +194,10 @@ def main(argv: list[str] | None = None) -> int:
                          "--input render_strands=N sets its count) against the truth, beside the guides (the strands "
                          "output): a second table, a guides/render summary, per case the JSON's render_hair and "
                          "render_summary keys")
+    ap.add_argument("--photos-only", action="store_true",
+                    help="reconstruct from each capture's views alone (capture.views_only: photographs, hair and "
+                         "head masks, cameras, landmarks; no head mesh, shell, scalp boundary or parting), e.g. "
+                         "with --graph graphs/photos_only.json; measured against the same truth, head and shell")
     args = ap.parse_args(argv)
     seed_inputs = parse_assignments(args.input, "--input")
     overrides = parse_assignments(args.set, "--set", parse=True)
@@ -203,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         results[name] = run_case(name, strands=args.strands, width=width, height=height, seed=args.seed,
                                  out=out, report=args.report, log=lambda m: print(m, file=sys.stderr),
                                  seed_inputs=seed_inputs, graph=graph, overrides=overrides,
-                                 render_hair=args.render_hair)
+                                 render_hair=args.render_hair, photos_only=args.photos_only)
         print(f"\n## {name} (done)\n{metrics_table(results[name])}", file=sys.stderr, flush=True)
         if args.json:  # after every case, so a long suite leaves what it finished
             pathlib.Path(args.json).parent.mkdir(parents=True, exist_ok=True)
