@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
 
 from hairgraph import Context, NodeError, Range, node
-from hairgraph.nodes.types import Capture, Follicles, Mesh, Polyline3D, SurfaceRegion, VoxelGrid
+from hairgraph.nodes.types import Capture, Follicles, Mesh, OrientationMap, Polyline3D, SurfaceRegion, VoxelGrid
 
 from ._hcp import hcp_follicles
 from ._layers import assign_layers, distance_to_polyline, layer_count, order_by_distance
 
-__all__ = ["parting", "hcp", "layers", "lift_stroke"]
+__all__ = ["parting", "find_parting", "PartingOutputs", "hcp", "layers", "lift_stroke"]
+
+
+class PartingOutputs(NamedTuple):
+    parting: Polyline3D
+    confidence: float
 
 
 def lift_stroke(mesh: Mesh, camera, stroke: np.ndarray) -> np.ndarray:
@@ -87,6 +92,115 @@ def parting(capture: Capture, head: Mesh, *, ctx: Context) -> Polyline3D:
         raise NodeError(f"the parting stroke does not meet the head in view {view.name!r}", input="capture")
     ctx.log.info("parting: %d points on the head from view %s", len(points), view.name)
     return Polyline3D(points=points.astype(np.float64), closed=False)
+
+
+@node("follicles.find_parting", version=1)
+def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | None = None,
+                 scalp: SurfaceRegion | None = None, *, view: str = "",
+                 width: Annotated[float, Range(0.5, 20.0)] = 3.0,
+                 length: Annotated[float, Range(1.0, 60.0)] = 12.0,
+                 smooth: Annotated[float, Range(0.0, 50.0)] = 4.0,
+                 spacing: Annotated[float, Range(0.1, 10.0)] = 1.0,
+                 min_confidence: Annotated[float, Range(0.0, 1.0)] = 0.3,
+                 min_length: Annotated[float, Range(1.0, None)] = 30.0,
+                 whorl_length: Annotated[float, Range(0.5, 50.0)] = 4.0,
+                 ctx: Context) -> PartingOutputs:
+    """The parting found in the top photograph, on the head: no hand-drawn stroke (issue 16).
+
+    Parameters
+    ----------
+    capture : Capture
+        Needs a view that looks down on the head (within 45 deg of -Y: the capture's
+        ``parting_view`` when it does, else the one looking down the most), with its photograph
+        and hair mask; the other views' masks give the skin colour when the top view shows no skin.
+    head : Mesh
+        The head the parting is found and lifted onto.
+    orientation : OrientationMap, optional
+        2D hair orientation with a map of the top view (``image.gabor_orientation``); without
+        it the top view's orientation is computed here (a Gabor bank of 36 orientations).
+    scalp : SurfaceRegion, optional
+        The follicle region on ``head`` (``scalp.region``, ``scalp.from_photos``); without it
+        the region is found from the capture's masks as ``scalp.from_photos`` finds it (or, if
+        that fails, the top view's hair mask on the head's faces turned toward that view).
+    view : str
+        The view to look in ("" = chosen as above).
+    width : float
+        Width (mm, sigma across) of the line the parting is looked for as.
+    length : float
+        Length (mm, sigma along) over which the line detector averages.
+    smooth : float
+        Gaussian smoothing (mm, sigma along the curve) of the lifted 3D parting.
+    spacing : float
+        Distance (mm) between the returned parting's points.
+    min_confidence : float
+        Below this confidence the crown's whorl is returned instead of a line (a warning).
+    min_length : float
+        A line this long (mm) or longer gets full marks for length in the confidence.
+    whorl_length : float
+        Length (mm) of the short segment returned at the whorl.
+
+    Returns
+    -------
+    PartingOutputs
+        ``parting``: Polyline3D on the head surface, front to back, ``spacing`` mm apart (the
+        type ``follicles.parting`` returns; ``follicles.layers`` takes either).
+        ``confidence``: 0..1, how clearly the top view shows a parting line (0 = none; the
+        whorl was returned).
+
+    Notes
+    -----
+    2D orientations are unsigned (mod 180 deg), so the flip of the hair's direction across
+    the parting is not in the orientation field itself: hair crossing a line and hair leaving
+    it on both sides have the same orientations. The sidedness is imposed instead: a line is
+    a parting candidate where the hair on either side runs *across* it (the line direction is
+    perpendicular to the local orientation of the doubled-angle field, Gaussian-smoothed as a
+    structure tensor) and scalp shows through along it. Per pixel of the top view's scalp
+    (the head rasterised through its camera, the region's faces turned toward it): the
+    evidence of scalp is how much nearer its CIE Lab colour is to the skin (the head's
+    pixels outside the hair masks) than to the hair (the median hair colour on the scalp),
+    1 in gaps of the hair mask; a bright-line detector (minus the second derivative of an
+    elongated Gaussian, ``width`` by ``length``) is applied to it in the direction across
+    the hair at each pixel, and faded out where that direction is more than 45 deg off the
+    head's front-back axis (+Z projected). Dynamic programming finds the best path along
+    that axis; its longest run above 35% of its peak response is the parting in 2D, lifted
+    onto the head with ``lift_stroke`` (as ``follicles.parting`` lifts a drawn stroke),
+    smoothed by ``smooth``, put back on the surface (``scalp.closest_points``) and resampled.
+
+    Confidence = contrast x across x length: the run's mean response in units of a
+    full-contrast line (0.03 -> 0, 0.10 -> 1), the mean |sin| between the hair 4 mm either
+    side and the line (0.5 -> 0, 0.9 -> 1), and its length over ``min_length``.
+
+    Fallback (hair combed back, a whorl, no clear line: confidence below
+    ``min_confidence``): the whorl, the point the orientation field radiates from (the
+    candidate centre whose rays the orientations within 25 mm follow best), returned as a
+    ``whorl_length`` mm segment through it along the front-back axis, with a warning; the
+    confidence stays the line's (low). Measured (benchmarks/bench_find_parting.py): 1.4-2.7 mm
+    mean on small synthetic captures, 2.2-3.6 mm on the accuracy suite's captures.
+
+    Examples
+    --------
+    >>> out = find_parting(capture, capture.head)  # doctest: +SKIP
+    >>> out.parting.points.shape[1], 0.0 <= out.confidence <= 1.0  # doctest: +SKIP
+    (3, True)
+    """
+    from ._find_parting import find_parting as _find
+
+    if head is None or len(head.faces) == 0:
+        raise NodeError("follicles.find_parting: the head mesh has no faces", input="head")
+    fit = _find(capture, head, orientation, scalp, view=view or None, width=width, length=length, smooth=smooth,
+                spacing=spacing, min_confidence=min_confidence, min_length=min_length, whorl_length=whorl_length,
+                log=ctx.log)
+    d = fit.details
+    if fit.kind == "whorl":
+        w = fit.whorl
+        ctx.log.warning("find_parting: no parting line in view %s (confidence %.2f < %.2f); the crown's whorl "
+                        "at (%.1f, %.1f, %.1f) mm instead (radial fit %.2f), a %.0f mm segment", fit.view,
+                        fit.confidence, min_confidence, w[0], w[1], w[2], d.get("whorl_fit", 0.0), whorl_length)
+    else:
+        ctx.log.info("find_parting: a %.0f mm parting line in view %s, %d points, confidence %.2f (contrast %.3f, "
+                     "across %.2f)", d.get("length_mm", 0.0), fit.view, len(fit.points), fit.confidence,
+                     d.get("contrast", 0.0), d.get("across", 0.0))
+    return PartingOutputs(Polyline3D(points=np.asarray(fit.points, np.float64), closed=False), float(fit.confidence))
 
 
 @node("follicles.hcp", version=1)
