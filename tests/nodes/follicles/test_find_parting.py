@@ -54,7 +54,7 @@ def test_parting_within_5mm(shots, kind):
     assert isinstance(out, PartingOutputs) and isinstance(out.parting, Polyline3D) and not out.parting.closed
     pts = out.parting.points
     d = polyline_distances(pts, truth)
-    assert d["mean"] < 5.0, d  # measured 2.7 (centre), 2.3 (side)
+    assert d["mean"] < 5.0, d  # measured 3.1 (centre), 2.1 (side)
     assert d["max"] < 30.0, d
     assert out.confidence > 0.6, out.confidence  # measured 1.0 and 1.0
     # on the head, front to back, about 1 mm apart, covering most of the true parting
@@ -88,16 +88,16 @@ def test_scalp_region_and_orientation_given(shots):
     om = OrientationMap(("top",), (a,), (c,))
     scalp = SurfaceRegion(cap.head, h.scalp_faces)
     out = find_parting(cap, cap.head, om, scalp)
-    assert polyline_distances(out.parting.points, truth)["mean"] < 5.0  # measured 1.4
+    assert polyline_distances(out.parting.points, truth)["mean"] < 5.0  # measured 1.9
     turned = OrientationMap(("top",), (((a + np.pi / 2) % np.pi).astype(np.float32),), (c,))
     bad = find_parting(cap, cap.head, turned, scalp)
-    assert polyline_distances(bad.parting.points, truth)["mean"] > 10.0
+    assert polyline_distances(bad.parting.points, truth)["mean"] > 10.0  # measured 79 (a whorl elsewhere)
 
 
 def test_confidence_higher_on_a_clear_parting(shots):
     line = find_parting(shots["centre"][0], shots["centre"][0].head).confidence
     whorl = find_parting(shots["whorl"][0], shots["whorl"][0].head).confidence
-    assert line > 0.8 and whorl < 0.3 and line > whorl + 0.5, (line, whorl)  # measured 1.0 and 0.16
+    assert line > 0.8 and whorl < 0.3 and line > whorl + 0.5, (line, whorl)  # measured 1.0 and 0.21
 
 
 def test_whorl_fallback_warns(shots, caplog):
@@ -107,7 +107,7 @@ def test_whorl_fallback_warns(shots, caplog):
     assert "whorl" in caplog.text and "no parting line" in caplog.text
     pts = out.parting.points
     # a short segment through the whorl, on the head, within a few mm of the true one
-    assert np.linalg.norm(pts - crown, axis=1).min() < 5.0, pts  # measured 1.8
+    assert np.linalg.norm(pts - crown, axis=1).min() < 5.0, pts  # measured 0.9
     assert 3.0 < np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() < 5.0
     assert closest_points(cap.head, pts)[2].max() < 0.5
 
@@ -120,7 +120,7 @@ def test_whorl_of_a_parting_is_its_crown_end(shots):
     cap, truth = shots["centre"]
     fit = fit_parting(cap, cap.head)
     assert fit.kind == "line"
-    assert np.linalg.norm(fit.whorl - truth[-1]) < 8.0, (fit.whorl, truth[-1])  # measured 1.6
+    assert np.linalg.norm(fit.whorl - truth[-1]) < 8.0, (fit.whorl, truth[-1])  # measured 3.1
     assert np.linalg.norm(fit.whorl - truth[len(truth) // 2]) > 30.0
 
 
