@@ -5,9 +5,9 @@ from __future__ import annotations
 import pathlib
 from typing import Annotated, Literal
 
-from hairgraph import Context, File, Range, node
+from hairgraph import Context, File, NodeError, Range, node
 
-from ..types import Mesh
+from ..types import Capture, Mesh
 from ._clean import clean_mesh
 from ._io import load_mesh
 
@@ -94,3 +94,131 @@ def clean(mesh: Mesh, *, merge_distance: Annotated[float, Range(0, None)] = 1e-3
     """
     return clean_mesh(mesh, merge_distance=merge_distance, min_area=min_area, orient=orient,
                       max_hole_edges=max_hole_edges)
+
+
+@node("mesh.fit_template", version=1)
+def fit_template(capture: Capture, template: Mesh | None = None, template_landmarks: dict | None = None,
+                 hull: Mesh | None = None, *, landmarks_file: File | None = None,
+                 template_resolution: Annotated[float, Range(1.0, 5.0)] = 2.0,
+                 template_triangles: Annotated[int, Range(2000, 500000)] = 20000,
+                 landmark_smoothing: Annotated[float, Range(0.0, None)] = 1.0,
+                 spacing: Annotated[float, Range(5.0, 100.0)] = 18.0,
+                 sigma: Annotated[float, Range(5.0, 200.0)] = 24.0,
+                 stiffness: Annotated[float, Range(1e-6, None)] = 1.0,
+                 landmark_weight: Annotated[float, Range(0.0, None)] = 20.0,
+                 rounds: Annotated[int, Range(0, 50)] = 5,
+                 reach: Annotated[float, Range(0.0, 100.0)] = 15.0,
+                 max_side: Annotated[int, Range(64, 16384)] = 800,
+                 ctx: Context) -> Mesh:
+    """A bald head for a capture without a scan: a template head fitted to its landmarks and
+    photographs (issue 16).
+
+    Parameters
+    ----------
+    capture : Capture
+        Views with cameras, masks (hair ``mask`` and, for the outline, ``head_mask``) and 2D
+        landmarks, and/or the capture's 3D ``landmarks``. Its head mesh is not used.
+    template : Mesh, optional
+        The head to fit (closed, outward, mm, Y up, face toward +Z). Not connected: the
+        synthetic head (``synthetic.head``'s mesh at scale 1, ``template_resolution`` and
+        ``template_triangles``), with its own landmarks.
+    template_landmarks : dict, optional
+        The template's landmarks, name -> [x, y, z] mm, named as the capture's (required
+        with a connected ``template``, here or by ``landmarks_file``).
+    hull : Mesh, optional
+        The visual hull (``shell.visual_hull``): in a view without a head mask, its
+        projection stands for the view's silhouette and the part of it outside the hair
+        mask for the skin. Views without a head mask are not used when it is not connected,
+        nor where more than a fifth of the landmarks fall outside it (a hull carved from hair
+        masks alone, which has lost the face; a warning).
+    landmarks_file : File, optional
+        A JSON file of the template's landmarks: ``{"name": [x, y, z], ...}`` or
+        ``{"landmarks": {...}}`` (mm, the template's frame); ``template_landmarks`` wins.
+    template_resolution, template_triangles : float, int
+        The default template's marching-cubes grid (mm) and triangle count.
+    landmark_smoothing : float
+        Smoothing of the landmark warp (``scipy.interpolate.RBFInterpolator``): 0
+        interpolates the landmarks exactly; larger values trust them less.
+    spacing : float
+        Distance (mm) between the control points of the silhouette fit's displacement field.
+    sigma : float
+        Width (mm) of the field's Gaussians: the smallest feature the fit bends.
+    stiffness : float
+        Weight of the field's smoothness (its RKHS norm) against the evidence.
+    landmark_weight : float
+        Weight of each landmark (per axis) against one outline vertex of one view.
+    rounds : int
+        Rounds of the silhouette fit (each finds the outline again and refits); 0: the
+        landmark warp alone.
+    reach : float
+        How far (mm, at the subject) an outline vertex looks for the skin's outline.
+    max_side : int
+        The views are worked on shrunk to at most this many pixels on their longer side.
+
+    Returns
+    -------
+    Mesh
+        The fitted head: the template's triangles (closed and manifold as the template),
+        moved; outward normals, mm, Y up, face toward +Z.
+
+    Notes
+    -----
+    Landmarks: the capture's 3D ``landmarks``; without them, the views' 2D landmarks,
+    triangulated (rays' least-squares point refined on the reprojection error) where two or
+    more views see one; a landmark seen by one view only is left out with a warning. Fewer
+    than 4 landmarks shared with the template is an error. Then: (1) a similarity
+    (Umeyama: rotation, uniform scale, translation) of the template's landmarks onto the
+    capture's; (2) their residuals spread by a thin-plate spline with an affine part, when
+    six or more landmarks span the head in 3D (the ears with the face), else by Gaussians of
+    60 mm that fade to the similarity (a few face landmarks say nothing of the cranium's
+    depth); (3) ``rounds`` of a smooth fit to the photographs: a displacement field of
+    Gaussians (``sigma``) on control points ``spacing`` apart, least squares with the
+    landmarks and, per view, the vertices on the outline of the head's own projection:
+    pulled across the outline onto the skin's edge against the background where the view
+    shows one within ``reach`` (its skin silhouette), and back inside the silhouette of
+    head and hair where they stick out of it (the visual hull); where hair covers the
+    outline, only the hull bounds it. The cranium under the hair follows the landmarks and
+    the template's shape. A fold (a face turned over by the fit) is logged as a warning.
+    Accuracy (benchmarks/bench_fit_template.py): see the family's documentation.
+
+    Raises
+    ------
+    NodeError
+        Fewer than 4 usable landmarks (naming where they were looked for and which are
+        missing); a connected template without landmarks; an empty silhouette.
+
+    Examples
+    --------
+    >>> head = fit_template(capture)  # doctest: +SKIP
+    >>> len(head.faces) > 0  # doctest: +SKIP
+    True
+    """
+    from ._fit_template import default_template, fit_head
+    from ._fit_template import template_landmarks as read_landmarks
+
+    if template is None:
+        ctx.log.info("building the default template (the synthetic head, %d triangles)", template_triangles)
+        template, lms = default_template(float(template_resolution), int(template_triangles))
+        if template_landmarks is not None or landmarks_file is not None:
+            lms = read_landmarks(template_landmarks if template_landmarks is not None else landmarks_file)
+    else:
+        if not len(template.faces):
+            raise NodeError("the template mesh has no faces", input="template")
+        lms = read_landmarks(template_landmarks if template_landmarks is not None else landmarks_file)
+        if not lms:
+            raise NodeError("a connected template needs its landmarks (input template_landmarks or parameter "
+                            "landmarks_file): the fit aligns them to the capture's", input="template_landmarks")
+    head, report = fit_head(template, lms, capture, hull=hull, landmark_smoothing=landmark_smoothing,
+                            spacing=spacing, sigma=sigma, stiffness=stiffness, landmark_weight=landmark_weight,
+                            rounds=rounds, reach=reach, max_side=max_side, log=ctx.log)
+    ctx.log.info("mesh.fit_template: %d landmarks (%s), similarity scale %.3f, landmark residual %.2f mm after the "
+                 "similarity, %.2f after the fit; %d skin and %d hull outline constraints, %d rounds",
+                 len(report.landmarks), report.source, report.similarity_scale, report.residual_similarity,
+                 report.residual_fit, report.skin_constraints, report.hull_constraints, report.rounds)
+    if report.folded_faces:
+        ctx.log.warning("mesh.fit_template: %d faces folded over by the fit (try a larger sigma or stiffness)",
+                        report.folded_faces)
+    if report.outside_hull > 0.01:
+        ctx.log.warning("mesh.fit_template: %.1f%% of the head's vertices lie outside the visual hull",
+                        100 * report.outside_hull)
+    return head
