@@ -123,7 +123,8 @@ def clear_head(strands: Strands, head: Mesh, *,
     :func:`hairgraph.nodes.voxels.inside_mesh`, then closest points on its triangles for
     the points inside), so "no point in the head" holds for the mesh itself, not its voxels;
     a pushed point the parity test still finds inside (a ray through an edge) is pushed the
-    other way. Points far from the head are ruled out first on a voxelised, dilated head
+    other way, and one pushed out of a fold into another part of the head (between the lips)
+    is pushed on from there, up to four times. Points far from the head are ruled out first on a voxelised, dilated head
     (only the few near the surface meet the exact tests). Not in the
     paper (§6.2 keeps strands out of the head only through the voxel region).
 
@@ -136,7 +137,17 @@ def clear_head(strands: Strands, head: Mesh, *,
     pts = np.asarray(strands.points)
     if len(pts) and not np.all(np.isfinite(pts)):
         raise NodeError("strand points are not all finite", input="strands")
-    moved_pts, moved = push_out_of_mesh(head, pts, clearance)
+    moved_pts = np.array(pts, np.float64)
+    moved, still = push_out_inside(head, moved_pts, clearance)
+    # a point pushed out of a fold of the surface (between the lips, an ear against the head)
+    # can land inside another part of it: it is pushed on from where it is
+    for _ in range(4):
+        if len(still) == 0:
+            break
+        _, still = push_out_inside(head, moved_pts, clearance, near=still)
+    else:
+        ctx.log.warning("clear_head: %d points still inside the head after 4 pushes", len(still))
+    moved = len(moved)
     ctx.log.info("clear_head: %d of %d points (%.3f%%) inside the head moved to %.2f mm outside it", moved, len(pts),
                  100.0 * moved / max(len(pts), 1), clearance)
     return Strands(points=moved_pts.astype(np.float32), counts=strands.counts, follicle_ids=strands.follicle_ids,

@@ -63,3 +63,31 @@ def test_bad_input(head):
     with pytest.raises(NodeError) as e:
         clear_head(s, head)
     assert e.value.input == "strands"
+
+
+def _box(lo, hi):
+    """A closed, outward-wound box mesh."""
+    from hairgraph.nodes.types import Mesh
+
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    v = np.array([[lo[0] if i & 1 == 0 else hi[0], lo[1] if i & 2 == 0 else hi[1], lo[2] if i & 4 == 0 else hi[2]]
+                  for i in range(8)])
+    f = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+                  [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
+    return Mesh(v, f, np.zeros_like(v))
+
+
+def test_a_point_pushed_into_a_fold_is_pushed_on():
+    """Between the lips: a point just inside one part of the head, whose push lands inside a
+    thin part beside it, is pushed out of that one too (no point stays inside)."""
+    from hairgraph.nodes.types import Mesh
+
+    a, b = _box([-20, -20, -20], [0, 20, 20]), _box([0.3, -20, -20], [0.6, 20, 20])
+    fold = Mesh(np.vstack([a.vertices, b.vertices]), np.vstack([a.faces, b.faces + len(a.vertices)]),
+                np.zeros((16, 3)))
+    point = np.array([[-0.1, 1.0, 2.0], [-5.0, 3.0, 1.0], [5.0, 0.0, 0.0], [-0.1, 1.0, 3.0]])
+    assert inside_mesh(fold, point).tolist() == [True, True, False, True]
+    out = clear_head(_strands(point, [2, 2]), fold, clearance=0.5)
+    assert not inside_mesh(fold, out.points.astype(np.float64)).any()
+    np.testing.assert_allclose(out.points[0], [1.1, 1.0, 2.0], atol=1e-5)  # out of the first, then the second
+    np.testing.assert_array_equal(out.points[2], point[2].astype(np.float32))  # outside: unmoved
