@@ -229,18 +229,29 @@ def _ideal_response(across: float, along: float) -> float:
 
 
 def _oriented_response(evidence: np.ndarray, line_dir: np.ndarray, across: float, along: float,
-                       bins: int = 16) -> np.ndarray:
-    """The line detector's response at each pixel in the bin nearest ``line_dir`` (H, W)."""
+                       region: np.ndarray, bins: int = 16) -> np.ndarray:
+    """The line detector's response at each pixel of ``region`` in the bin nearest
+    ``line_dir`` (H, W; 0 outside). Only the region's bounding box plus the kernels' reach is
+    filtered (the same values as the whole frame there)."""
     import cv2
 
     kernels, dirs = _line_kernels(bins, across, along)
-    k = np.rint(line_dir / (np.pi / bins)).astype(np.int64) % bins
     out = np.zeros(evidence.shape, np.float32)
-    src = np.ascontiguousarray(evidence, np.float32)
+    rows, cols = np.flatnonzero(region.any(axis=1)), np.flatnonzero(region.any(axis=0))
+    if len(rows) == 0:
+        return out
+    reach = kernels[0].shape[0] // 2
+    h, w = evidence.shape
+    r0, r1 = max(rows[0] - reach, 0), min(rows[-1] + reach + 1, h)
+    c0, c1 = max(cols[0] - reach, 0), min(cols[-1] + reach + 1, w)
+    src = np.ascontiguousarray(evidence[r0:r1, c0:c1], np.float32)
+    k = np.rint(line_dir[r0:r1, c0:c1] / (np.pi / bins)).astype(np.int64) % bins
+    inside = region[r0:r1, c0:c1]
+    crop = out[r0:r1, c0:c1]
     for i, ker in enumerate(kernels):
-        sel = k == i
+        sel = (k == i) & inside
         if sel.any():
-            out[sel] = cv2.filter2D(src, cv2.CV_32F, ker, borderType=cv2.BORDER_REFLECT)[sel]
+            crop[sel] = cv2.filter2D(src, cv2.CV_32F, ker, borderType=cv2.BORDER_REFLECT)[sel]
     return out
 
 
@@ -338,7 +349,7 @@ def _whorl(angle: np.ndarray, weight: np.ndarray, mask: np.ndarray, radius: floa
     vv, uu = np.nonzero(mask & (weight > 0))
     if len(uu) == 0:
         return None, 0.0
-    sub = max(1, len(uu) // 20000)
+    sub = max(1, len(uu) // 8000)
     uu, vv = uu[::sub].astype(np.float64), vv[::sub].astype(np.float64)
     a, w = angle[vv.astype(int), uu.astype(int)].astype(np.float64), weight[vv.astype(int), uu.astype(int)]
     ca, sa = np.cos(a), np.sin(a)
@@ -423,6 +434,12 @@ def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | Non
 
             filled = cv2.morphologyEx(hair.astype(np.uint8), cv2.MORPH_CLOSE, _disk(px(6.0))) != 0
             mask = facing & binary_fill_holes(filled)
+    # the parting's own gap can be cut from a region found in the masks (a notch at the
+    # front hairline, as wide as the skin shows): the region's convex hull in the view
+    if mask.any():
+        from skimage.morphology import convex_hull_image
+
+        mask = convex_hull_image(mask) & facing
     if mask.sum() < 100:
         raise NodeError(f"follicles.find_parting: the scalp is not seen in view {top.name!r} "
                         f"({int(mask.sum())} px)", input="scalp" if scalp is not None else "capture")
@@ -454,12 +471,12 @@ def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | Non
         evidence = np.clip(d_hair / max(float(np.percentile(d_hair[mask], 99)), 1e-6), 0, 1)
     if hair is not None:  # and the gaps of the hair mask, as much
         evidence = 0.5 * (evidence + (~hair).astype(np.float32))
-    evidence = np.where(mask, evidence, 0).astype(np.float32)
+    # on the whole head facing the view (a region's edge is no line), searched in the region
+    evidence = np.where(facing, evidence, 0).astype(np.float32)
 
     line_dir = (hair_dir + np.pi / 2) % np.pi
-    resp = _oriented_response(evidence, line_dir, px(width), px(length))
     inner = cv2.erode(mask.astype(np.uint8), _disk(px(3.0))) != 0
-    resp = np.where(inner, resp, 0).astype(np.float32)
+    resp = _oriented_response(evidence, line_dir, px(width), px(length), inner)
 
     # the head's front-back axis in the image, and a (lateral, along) grid over the scalp
     centre3 = np.nanmedian(raster.position[mask], axis=0).astype(np.float64)

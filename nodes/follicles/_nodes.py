@@ -154,15 +154,17 @@ def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | Non
     it on both sides have the same orientations. The sidedness is imposed instead: a line is
     a parting candidate where the hair on either side runs *across* it (the line direction is
     perpendicular to the local orientation of the doubled-angle field, Gaussian-smoothed as a
-    structure tensor) and scalp shows through along it. Per pixel of the top view's scalp
-    (the head rasterised through its camera, the region's faces turned toward it): the
-    evidence of scalp is how much nearer its CIE Lab colour is to the skin (the head's
-    pixels outside the hair masks) than to the hair (the median hair colour on the scalp),
-    1 in gaps of the hair mask; a bright-line detector (minus the second derivative of an
+    structure tensor) and scalp shows through along it. Per pixel of the head in the top view
+    (rasterised through its camera, faces turned toward it): the evidence of scalp is the
+    mean of how much nearer its CIE Lab colour is to the skin (the head's pixels outside the
+    hair masks) than to the hair (the median hair colour on the scalp; lightness weighs a
+    third: lit hair is nearly as light as skin, not as red) and whether the hair mask has a
+    gap there; a bright-line detector (minus the second derivative of an
     elongated Gaussian, ``width`` by ``length``) is applied to it in the direction across
     the hair at each pixel, and faded out where that direction is more than 45 deg off the
     head's front-back axis (+Z projected). Dynamic programming finds the best path along
-    that axis; its longest run above 35% of its peak response is the parting in 2D, lifted
+    that axis, inside the scalp region's convex hull in the view (a region found in the
+    masks may have the parting's gap cut out at the hairline); its longest run above 35% of its peak response is the parting in 2D, lifted
     onto the head with ``lift_stroke`` (as ``follicles.parting`` lifts a drawn stroke),
     smoothed by ``smooth``, put back on the surface (``scalp.closest_points``) and resampled.
 
@@ -174,8 +176,13 @@ def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | Non
     ``min_confidence``): the whorl, the point the orientation field radiates from (the
     candidate centre whose rays the orientations within 25 mm follow best), returned as a
     ``whorl_length`` mm segment through it along the front-back axis, with a warning; the
-    confidence stays the line's (low). Measured (benchmarks/bench_find_parting.py): 1.4-2.7 mm
-    mean on small synthetic captures, 2.2-3.6 mm on the accuracy suite's captures.
+    confidence stays the line's (low).
+
+    Measured (symmetric mean distance to the true parting; benchmarks/bench_find_parting.py):
+    the accuracy suite's captures (1296 x 972, 23,000 strands) 0.65 / 2.84 / 2.40 / 2.35 mm
+    (straight-centre, bob-side, wavy, short-side; the wavy one misses the front 25 mm, hidden
+    under the waves); small captures (648 x 486 and 1296 x 972, 3,000-8,000 strands,
+    centre and side) 0.5-3.2 mm.
 
     Examples
     --------

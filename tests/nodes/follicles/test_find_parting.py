@@ -54,8 +54,8 @@ def test_parting_within_5mm(shots, kind):
     assert isinstance(out, PartingOutputs) and isinstance(out.parting, Polyline3D) and not out.parting.closed
     pts = out.parting.points
     d = polyline_distances(pts, truth)
-    assert d["mean"] < 5.0, d  # measured 3.1 (centre), 2.1 (side)
-    assert d["max"] < 30.0, d
+    assert d["mean"] < 5.0, d  # measured 1.4 (centre), 2.2 (side)
+    assert d["max"] < 15.0, d  # measured 4.4, 4.2
     assert out.confidence > 0.6, out.confidence  # measured 1.0 and 1.0
     # on the head, front to back, about 1 mm apart, covering most of the true parting
     assert closest_points(cap.head, pts)[2].max() < 0.5
@@ -88,10 +88,10 @@ def test_scalp_region_and_orientation_given(shots):
     om = OrientationMap(("top",), (a,), (c,))
     scalp = SurfaceRegion(cap.head, h.scalp_faces)
     out = find_parting(cap, cap.head, om, scalp)
-    assert polyline_distances(out.parting.points, truth)["mean"] < 5.0  # measured 1.9
+    assert polyline_distances(out.parting.points, truth)["mean"] < 5.0  # measured 1.6
     turned = OrientationMap(("top",), (((a + np.pi / 2) % np.pi).astype(np.float32),), (c,))
     bad = find_parting(cap, cap.head, turned, scalp)
-    assert polyline_distances(bad.parting.points, truth)["mean"] > 10.0  # measured 79 (a whorl elsewhere)
+    assert polyline_distances(bad.parting.points, truth)["mean"] > 10.0  # measured 45 (a whorl elsewhere)
 
 
 def test_confidence_higher_on_a_clear_parting(shots):
@@ -145,3 +145,34 @@ def test_no_orientation_where_the_scalp_is(shots):
     blank = OrientationMap(("top",), (empty,), (conf,))
     with pytest.raises(NodeError, match=r"follicles\.find_parting: no orientation where the scalp is"):
         find_parting(cap, cap.head, blank)
+
+
+def test_in_a_graph_in_place_of_the_drawn_parting(shots, tmp_path):
+    # a capture folder through capture.load, the found parting into follicles.layers where
+    # follicles.parting's output goes; its confidence as a graph output
+    import hairgraph
+    from hairgraph.nodes.capture import capture_files
+
+    cap, truth = shots["centre"]
+    folder = tmp_path / "capture"
+    for name, blob in capture_files(cap).items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_bytes(blob)
+    graph = {
+        "format": "hairgraph/1",
+        "nodes": {
+            "load": {"type": "capture.load", "params": {"path": str(folder)}},
+            "scalp": {"type": "scalp.region", "inputs": {"head": "load.head", "boundary": "load.scalp_boundary"}},
+            "hcp": {"type": "follicles.hcp", "inputs": {"region": "scalp"}, "params": {"count": 300}},
+            "find": {"type": "follicles.find_parting", "inputs": {"capture": "load.capture", "head": "load.head",
+                                                                  "scalp": "scalp"}},
+            "layers": {"type": "follicles.layers", "inputs": {"follicles": "hcp", "parting": "find.parting"},
+                       "params": {"layers": 4}},
+        },
+        "outputs": {"follicles": "layers", "parting": "find.parting", "confidence": "find.confidence"},
+    }
+    result = hairgraph.execute(graph, out_dir=tmp_path / "out", cache=tmp_path / "cache")
+    assert polyline_distances(result.outputs["parting"].points, truth)["mean"] < 5.0
+    assert 0.6 < result.outputs["confidence"] <= 1.0
+    f = result.outputs["follicles"]
+    assert len(f) >= 300 and set(np.unique(f.layers)) == {1, 2, 3, 4}
