@@ -22,23 +22,28 @@ COUNT, POINTS, LENGTH, WIDTH, HEIGHT, HAIR_WIDTH = 4000, 20, 150.0, 648, 486, 0.
 def shots():
     """One head; a centre-parted, a side-parted and a whorl groom (hair radiating from one
     point on the crown, no parting line), each photographed: name -> (capture, true parting)."""
-    from hairgraph.nodes.synthetic import capture, groom, head
+    from hairgraph.nodes.synthetic import groom, head
+    from hairgraph.nodes.synthetic._capture import build_capture
     from hairgraph.nodes.synthetic._groom import grow_groom
+
+    def photograph(strands, parting):
+        # synthetic.capture's photographs, masks and cameras; traces rather than a shell mesh
+        # (not used here, and a third of the time)
+        return build_capture(h, strands, parting, width=WIDTH, height=HEIGHT, shell_kind="traces",
+                             hair_width=HAIR_WIDTH)[0]
 
     h = head(triangles=12000, resolution=3.0).head
     out = {}
     for kind in ("centre", "side"):
         g = groom(h, parting=kind, count=COUNT, points=POINTS, length=LENGTH, seed=3)
-        cap = capture(h, g.strands, g.parting, width=WIDTH, height=HEIGHT, hair_width=HAIR_WIDTH, folder="").capture
-        out[kind] = (cap, np.asarray(g.parting.points))
+        out[kind] = (photograph(g.strands, g.parting.points), np.asarray(g.parting.points))
     # the whorl: a "parting" 2 mm long along the crown's normal, so every root flows away
     # from one point (grow_groom combs roots ahead of a parting's first point across it)
     crown = out["centre"][1][-1]
     n = (crown - h.center) / np.linalg.norm(crown - h.center)
     seg = np.stack([crown, crown - 2.0 * n])
     s = grow_groom(h, seg, count=COUNT, length=LENGTH, waviness=1.5, volume=20.0, seed=3, points=POINTS)
-    cap = capture(h, s, Polyline3D(seg), width=WIDTH, height=HEIGHT, hair_width=HAIR_WIDTH, folder="").capture
-    out["whorl"] = (cap, crown[None])
+    out["whorl"] = (photograph(s, seg), crown[None])
     out["head"] = h
     return out
 
