@@ -7,7 +7,8 @@ turn and a shift); a short groom grown on the undeformed head is carried along b
 (so no strand enters the head), and ``synthetic.capture`` photographs the pair. Each view's
 head mask is the true head's projection less the hair mask (what a skin segmentation gives);
 the capture's head mesh is removed. The fit sees the photographs, masks, cameras and landmarks
-only: the capture's 3D landmarks (``3d``), or only its views' 2D landmarks, triangulated
+only: the capture's 3D landmarks (``3d``), the same with ``--noise`` mm of Gaussian noise on
+each axis (``3d~``, as landmarks picked by hand), or only its views' 2D landmarks, triangulated
 (``2d``: the ones hair hides and those one view sees are lost).
 
 Printed per head and landmark source: the distances fitted -> true and true -> fitted over the
@@ -85,8 +86,9 @@ def deformed_capture(params, *, width=648, height=486, count=1000, points=24, le
     strands = dataclasses.replace(g.strands, points=f(g.strands.points).astype(np.float32))
     moved = dataclasses.replace(model, mesh=truth, landmarks=lm, scalp_boundary=f(model.scalp_boundary),
                                 parting=f(model.parting))
+    # (traces: cheaper than the shell mesh, and dropped with it below)
     cap = capture(moved, strands, None, width=width, height=height, hair_width=hair_width, folder="",
-                  seed=seed).capture
+                  shell="traces", seed=seed).capture
     views = tuple(dataclasses.replace(v, head_mask=mesh_silhouette(truth, v.camera) & ~v.mask) for v in cap.views)
     return dataclasses.replace(cap, views=views, head=None, shell=None, traces=None), truth, lm
 
@@ -119,6 +121,7 @@ def main(argv=None) -> int:
     ap.add_argument("--strands", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=1, help="fits timed per case (the median is printed)")
     ap.add_argument("--triangles", type=int, default=20000, help="the default template's triangles")
+    ap.add_argument("--noise", type=float, default=2.0, help="noise (mm, per axis) on the 3D landmarks of row 3d~")
     args = ap.parse_args(argv)
     template, tlm = default_template(2.0, args.triangles)
     print(f"template: the synthetic head, {len(template.faces)} triangles; photographs {args.width} x {args.height}, "
@@ -128,8 +131,11 @@ def main(argv=None) -> int:
           f"{'folds':>6} {'out':>6} {'time s':>7}")
     for name in args.heads:
         cap, truth, lm = deformed_capture(HEADS[name], width=args.width, height=args.height, count=args.strands)
-        for source in ("3d", "2d"):
-            c = cap if source == "3d" else dataclasses.replace(cap, landmarks={})
+        rng = np.random.default_rng(7)
+        noisy = {k: (np.asarray(v) + rng.normal(scale=args.noise, size=3)).tolist() for k, v in cap.landmarks.items()}
+        for source in ("3d", "3d~", "2d"):
+            c = (cap if source == "3d" else dataclasses.replace(cap, landmarks=noisy) if source == "3d~"
+                 else dataclasses.replace(cap, landmarks={}))
             times = []
             for _ in range(max(args.repeat, 1)):
                 t = time.perf_counter()

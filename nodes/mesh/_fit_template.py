@@ -366,19 +366,19 @@ def _outline_constraints(ev: ViewEvidence, X: np.ndarray, normals: np.ndarray, f
     m_len = np.linalg.norm(m, axis=1)
     good = np.isfinite(m_len) & (m_len > 1e-9)
     m = m / np.maximum(m_len, 1e-12)[:, None]
-    mm_per_px = step / np.maximum(m_len, 1e-12) * 1.0  # along a, per pixel of image motion
+    mm_per_px = step / np.maximum(m_len, 1e-12)  # along a, per pixel of image motion
     p = uv[idx]
     pi, pj = iv[idx], iu[idx]
     moves = np.full(len(idx), np.nan)
     kinds = np.zeros(len(idx), np.int8)
-    # (b) the hull: a vertex within a pixel of the silhouette's edge, or outside it, goes 1 px inside
+    # (b) the hull: a vertex that projects onto the background goes back to 1 px inside the silhouette
     depth_in = ev.inside_depth[pi, pj]
     out = depth_in < 1.0
     if out.any():
         q = np.stack([ev.inside_index[1][pi, pj], ev.inside_index[0][pi, pj]], axis=1).astype(np.float64)
         s = np.einsum("ij,ij->i", q - p, m) - 1.0
-        s = np.where(depth_in >= 1.0, np.nan, np.minimum(s, -0.0))
-        sel = out & np.isfinite(s) & good
+        s = np.minimum(s, 0.0)  # inward only
+        sel = out & good
         moves[sel] = s[sel] * mm_per_px[sel]
         kinds[sel] = 1
     # (a) the skin's outline: the nearest skin-edge pixel, across the outline (its outside
@@ -407,7 +407,7 @@ def _outline_constraints(ev: ViewEvidence, X: np.ndarray, normals: np.ndarray, f
 
 
 def silhouette_fit(vertices: np.ndarray, faces: np.ndarray, evidence: list[ViewEvidence], lm_base: np.ndarray,
-                   lm_target: np.ndarray, *, spacing: float = 18.0, sigma: float = 24.0, stiffness: float = 1.0,
+                   lm_target: np.ndarray, *, spacing: float = 26.0, sigma: float = 32.0, stiffness: float = 1.0,
                    landmark_weight: float = 20.0, rounds: int = 5, rim: float = 0.25, reach: float = 15.0,
                    tol: float = 0.05):
     """The smooth displacement of ``vertices`` that puts the outline on the evidence.
@@ -450,7 +450,7 @@ def silhouette_fit(vertices: np.ndarray, faces: np.ndarray, evidence: list[ViewE
             n_hull += int((kind == 1).sum())
         A = np.vstack(rows)
         b = np.concatenate(rhs)
-        sol = scipy.linalg.solve(A.T @ A + reg, A.T @ b, assume_a="pos")
+        sol = scipy.linalg.cho_solve(scipy.linalg.cho_factor(A.T @ A + reg), A.T @ b)
         new_alpha = sol.reshape(3, K).T
         X_new = X0 + Kv @ new_alpha
         change = float(np.max(np.linalg.norm(X_new - X, axis=1)))
@@ -492,7 +492,7 @@ def outside_share(vertices: np.ndarray, evidence: list[ViewEvidence], *, toleran
 
 
 def fit_head(template: Mesh, template_lm: dict, capture: Capture, *, hull: Mesh | None = None,
-             landmark_smoothing: float = 1.0, spacing: float = 18.0, sigma: float = 24.0, stiffness: float = 1.0,
+             landmark_smoothing: float = 1e4, spacing: float = 26.0, sigma: float = 32.0, stiffness: float = 1.0,
              landmark_weight: float = 20.0, rounds: int = 5, reach: float = 15.0, max_side: int = 800,
              log=None) -> tuple[Mesh, FitReport]:
     """Fit ``template`` (with its landmarks ``template_lm``) to ``capture``: (mesh, report).
@@ -531,7 +531,7 @@ def fit_head(template: Mesh, template_lm: dict, capture: Capture, *, hull: Mesh 
                               degree=1)
     else:
         rbf = RBFInterpolator(L1, dst - L1, kernel="gaussian", epsilon=1.0 / (np.sqrt(2.0) * LOCAL_SIGMA),
-                              smoothing=1e-3 * float(landmark_smoothing), degree=0)
+                              smoothing=1e-2, degree=0)
     V2 = V1 + rbf(V1)
     L2 = L1 + rbf(L1)
     report.residual_warp = float(np.mean(np.linalg.norm(L2 - dst, axis=1)))

@@ -101,9 +101,9 @@ def fit_template(capture: Capture, template: Mesh | None = None, template_landma
                  hull: Mesh | None = None, *, landmarks_file: File | None = None,
                  template_resolution: Annotated[float, Range(1.0, 5.0)] = 2.0,
                  template_triangles: Annotated[int, Range(2000, 500000)] = 20000,
-                 landmark_smoothing: Annotated[float, Range(0.0, None)] = 1.0,
-                 spacing: Annotated[float, Range(5.0, 100.0)] = 18.0,
-                 sigma: Annotated[float, Range(5.0, 200.0)] = 24.0,
+                 landmark_smoothing: Annotated[float, Range(0.0, None)] = 1e4,
+                 spacing: Annotated[float, Range(5.0, 100.0)] = 26.0,
+                 sigma: Annotated[float, Range(5.0, 200.0)] = 32.0,
                  stiffness: Annotated[float, Range(1e-6, None)] = 1.0,
                  landmark_weight: Annotated[float, Range(0.0, None)] = 20.0,
                  rounds: Annotated[int, Range(0, 50)] = 5,
@@ -137,8 +137,11 @@ def fit_template(capture: Capture, template: Mesh | None = None, template_landma
     template_resolution, template_triangles : float, int
         The default template's marching-cubes grid (mm) and triangle count.
     landmark_smoothing : float
-        Smoothing of the landmark warp (``scipy.interpolate.RBFInterpolator``): 0
-        interpolates the landmarks exactly; larger values trust them less.
+        Smoothing of the thin-plate landmark warp (``scipy.interpolate.RBFInterpolator``'s
+        ``smoothing``, against the kernel r^2 log r in mm): 0 interpolates the landmarks
+        exactly, 1e6 and more leaves only its affine part. The default, 1e4, bends a little
+        less than the landmarks ask: exact landmarks lose about 0.1 mm of the fit's mean,
+        landmarks 2 mm off (clicked by hand) gain 0.3-0.4 mm.
     spacing : float
         Distance (mm) between the control points of the silhouette fit's displacement field.
     sigma : float
@@ -179,7 +182,20 @@ def fit_template(capture: Capture, template: Mesh | None = None, template_landma
     head and hair where they stick out of it (the visual hull); where hair covers the
     outline, only the hull bounds it. The cranium under the hair follows the landmarks and
     the template's shape. A fold (a face turned over by the fit) is logged as a warning.
-    Accuracy (benchmarks/bench_fit_template.py): see the family's documentation.
+
+    Accuracy (benchmarks/bench_fit_template.py: three heads made from the synthetic head by
+    other scales, stretches, a taper and bumps on the jaw, forehead, cheeks, chin and back,
+    turned and moved, photographed at 648 x 486 with short hair and head masks; the face and
+    scalp above the chin, fitted to true, mean / p95 mm, similarity alone -> fitted): with the
+    capture's exact 3D landmarks 2.02 / 5.51 -> 0.50 / 1.67, 3.71 / 8.06 -> 1.33 / 4.07,
+    1.33 / 5.95 -> 0.63 / 2.59; with 2 mm of noise on them 2.72 / 7.66 -> 1.75 / 4.61,
+    3.48 / 9.25 -> 2.02 / 4.95, 2.92 / 10.19 -> 2.17 / 6.62; with the 2D landmarks
+    triangulated (5, 6 and 4 of them: those hair hides or one view sees are lost)
+    2.10 / 5.37 -> 1.06 / 2.87, 3.89 / 8.49 -> 1.51 / 4.85, 1.73 / 7.13 -> 1.51 / 6.82; no
+    fold, 4-10 s a fit (20,000 triangles, 2 busy cores). What no photograph shows stays the
+    template's: the cranium under the hair (a flatter back, a taller skull) follows the
+    landmarks only, so with face landmarks alone its error is the template's (the last
+    head's p95).
 
     Raises
     ------

@@ -43,12 +43,12 @@ def test_fit_is_within_3mm_of_the_true_head(shot, template):
     assert report.source == "capture" and len(report.landmarks) == 10 and report.affine
     sim = surface_errors(report.similarity_vertices, mesh.faces, truth, lm)
     fit = surface_errors(fitted.vertices, fitted.faces, truth, lm)
-    # an honest target: the similarity alone is off by 2 mm mean, 5.6 mm p95
+    # an honest target: the similarity alone is off by 2.0 mm mean, 5.3-5.6 mm p95
     assert sim["true_mean"] > 1.5 and sim["true_p95"] > 4.0, sim
-    assert fit["fit_mean"] < 3.0 and fit["true_mean"] < 3.0, fit  # measured 0.41 / 0.42
-    assert fit["fit_p95"] < 2.5 and fit["true_p95"] < 2.5, fit     # measured 1.30 / 1.29
+    assert fit["fit_mean"] < 3.0 and fit["true_mean"] < 3.0, fit  # measured 0.45 / 0.43
+    assert fit["fit_p95"] < 2.5 and fit["true_p95"] < 2.5, fit     # measured 1.44 / 1.44
     warp = surface_errors(report.warp_vertices, mesh.faces, truth, lm)
-    assert fit["true_p95"] < warp["true_p95"], (fit, warp)  # the photographs add to the landmarks
+    assert fit["true_p95"] < warp["true_p95"], (fit, warp)  # the photographs add to the landmarks (2.08)
     # closed, outward, no fold, inside the visual hull
     assert is_watertight(fitted.faces) and np.array_equal(fitted.faces, mesh.faces)
     tri = fitted.vertices[fitted.faces]
@@ -60,15 +60,16 @@ def test_fit_is_within_3mm_of_the_true_head(shot, template):
 
 
 def test_fit_from_triangulated_landmarks(shot, template, caplog):
-    # no 3D landmarks: those seen by two views (eyes' outer corners, mouth corners) are
-    # triangulated, those seen by one (the chin, the inner eye corners) are left out with a warning
+    # no 3D landmarks: those seen by two views (the eyes' outer corners, the mouth corners, the
+    # nose tip) are triangulated, those seen by one (the chin, the inner eye corners) are left
+    # out with a warning
     cap, truth, lm = shot
     bare = dataclasses.replace(cap, landmarks={})
     with caplog.at_level(logging.WARNING):
         out = fit_template(bare, **TEMPLATE)
     assert "'chin' is seen by one view only (front)" in caplog.text
     fit = surface_errors(out.vertices, out.faces, truth, lm)
-    assert fit["fit_mean"] < 3.0 and fit["true_mean"] < 3.0, fit  # measured 1.24 / 1.18
+    assert fit["fit_mean"] < 3.0 and fit["true_mean"] < 3.0, fit  # measured 1.12 / 1.08 (similarity 2.11 / 2.08)
 
 
 def test_triangulation_recovers_the_3d_landmarks(shot):
