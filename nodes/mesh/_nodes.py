@@ -234,7 +234,7 @@ def fit_template(capture: Capture, template: Mesh | None = None, template_landma
     if report.folded_faces:
         ctx.log.warning("mesh.fit_template: %d faces folded over by the fit (try a larger sigma or stiffness)",
                         report.folded_faces)
-    if report.outside_hull > 0.01:
+    if report.outside_hull > 0.05:
         ctx.log.warning("mesh.fit_template: %.1f%% of the head's vertices lie outside the visual hull",
                         100 * report.outside_hull)
     return head
