@@ -18,7 +18,7 @@ def region_boundary(region: SurfaceRegion) -> np.ndarray:
     boundary loops (holes inside it, such as a bald crown, are the shorter ones).
 
     Raises ValueError when the region has no boundary (no faces, or the whole closed mesh)."""
-    from ..mesh._clean import boundary_loops
+    from ..mesh import boundary_loops
 
     faces = np.asarray(region.mesh.faces)[np.asarray(region.faces, bool)]
     loops = boundary_loops(faces)

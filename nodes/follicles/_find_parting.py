@@ -168,7 +168,7 @@ def _orientation_of(view: View, orientation: OrientationMap | None, mask: np.nda
     h, w = view.image.height, view.image.width
     if orientation is None:
         from hairgraph.nodes.image import gabor_orientation_map
-        from hairgraph.nodes.image._mask import display_gray
+        from hairgraph.nodes.image import display_gray
 
         hm = _hair_mask(view)
         region = mask if hm is None else (mask & hm)

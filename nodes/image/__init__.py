@@ -17,7 +17,7 @@ from the parting), so either path feeds the 3D flow. Every node also returns deb
 
 from ._extract import polyline_tangents, split_at_turns
 from ._gabor import gabor_orientation_map
-from ._mask import view_hair_mask
+from ._mask import display_gray, view_hair_mask
 from ._nodes import (BinaryOutputs, EdgeOutputs, SkeletonOutputs, StrokeOutputs, extract_strokes, prewitt_edges,
                      ptile_threshold, remove_crossings, remove_small_regions, strokes, thin)
 from ._orientation import (OrientationOutputs, SampleOutputs, gabor_orientation, orientation_samples,
@@ -29,5 +29,5 @@ __all__ = [
     "strokes", "gabor_orientation", "orientation_samples", "view", "merge_strokes", "draw_strokes",
     "EdgeOutputs", "BinaryOutputs", "SkeletonOutputs", "StrokeOutputs", "OrientationOutputs", "SampleOutputs",
     "ViewOutputs", "polyline_tangents", "split_at_turns", "view_hair_mask", "relative_confidence",
-    "gabor_orientation_map",
+    "gabor_orientation_map", "display_gray",
 ]
