@@ -8,7 +8,7 @@ from hairgraph import NodeError
 
 from ..types import Camera
 
-__all__ = ["look_at", "intrinsics"]
+__all__ = ["look_at", "intrinsics", "shrunk_camera"]
 
 
 def intrinsics(focal_px: float, width: int, height: int, *, cx: float | None = None,
@@ -68,3 +68,20 @@ def look_at(eye, target, up=(0.0, 1.0, 0.0), *, focal_px: float, width: int, hei
         raise NodeError("look_at: focal_px, width and height must be positive", input="focal_px")
     d = np.zeros(0) if dist is None else np.asarray(dist, np.float64).reshape(-1)
     return Camera(intrinsics(focal_px, width, height), d, R, t, int(width), int(height))
+
+
+def shrunk_camera(cam: Camera, max_side: int) -> tuple[Camera, float]:
+    """The camera of the same view with its image shrunk so that its longer side is at most
+    ``max_side`` pixels (unchanged when it already is), and the scale factor s <= 1.
+
+    The intrinsics scale with the image, keeping pixel centres at integer coordinates
+    (contracts.md: pixel (0, 0) is the centre of the top-left pixel): f' = s f, c' = s c +
+    (s - 1) / 2. Distortion, pose and everything else are the camera's own."""
+    s = min(1.0, max_side / max(cam.width, cam.height))
+    if s >= 1.0:
+        return cam, 1.0
+    K = np.array(cam.K, np.float64)
+    K[:2] *= s
+    K[:2, 2] += 0.5 * s - 0.5
+    w, h = max(int(round(cam.width * s)), 1), max(int(round(cam.height * s)), 1)
+    return Camera(K=K, dist=cam.dist, R=cam.R, t=cam.t, width=w, height=h), s

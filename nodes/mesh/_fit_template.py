@@ -37,6 +37,7 @@ import numpy as np
 
 from hairgraph import NodeError
 
+from ..camera import shrunk_camera
 from ..types import Camera, Capture, Mesh
 
 __all__ = ["similarity", "triangulate_landmarks", "capture_landmarks", "template_landmarks", "default_template",
@@ -195,17 +196,6 @@ class ViewEvidence:
     edge_index: np.ndarray | None  # (2, H, W): nearest skin-edge pixel
 
 
-def _scaled(cam: Camera, max_side: int) -> tuple[Camera, float]:
-    s = min(1.0, max_side / max(cam.width, cam.height))
-    if s >= 1.0:
-        return cam, 1.0
-    K = np.array(cam.K, np.float64)
-    K[:2] *= s
-    K[:2, 2] += 0.5 * s - 0.5  # pixel centres at integers (contracts.md)
-    w, h = max(int(round(cam.width * s)), 1), max(int(round(cam.height * s)), 1)
-    return Camera(K=K, dist=cam.dist, R=cam.R, t=cam.t, width=w, height=h), s
-
-
 def _resize(mask: np.ndarray, cam: Camera) -> np.ndarray:
     import cv2
 
@@ -239,7 +229,7 @@ def view_evidence(capture: Capture, *, hull: Mesh | None = None, max_side: int =
 
     out, unused = [], []
     for v in capture.views:
-        cam, _ = _scaled(v.camera, max_side)
+        cam, _ = shrunk_camera(v.camera, max_side)
         hair = _resize(v.mask, cam) if v.mask is not None else np.zeros((cam.height, cam.width), bool)
         if v.head_mask is not None:
             skin = _resize(v.head_mask, cam)

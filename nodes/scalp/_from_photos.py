@@ -6,6 +6,7 @@ import numpy as np
 
 from hairgraph import Context, NodeError, node
 
+from ..camera import shrunk_camera
 from ..types import Camera, Capture, Mesh, SurfaceRegion
 from ._region import face_adjacency
 
@@ -24,18 +25,6 @@ def region_iou(a: np.ndarray, b: np.ndarray, area: np.ndarray) -> float:
     """Area-weighted intersection over union of two face masks."""
     union = float(area[a | b].sum())
     return float(area[a & b].sum()) / union if union > 0 else 1.0
-
-
-def _scaled_camera(cam: Camera, max_side: int) -> tuple[Camera, float]:
-    """The camera with its image shrunk so that its longer side is at most ``max_side``."""
-    s = min(1.0, max_side / max(cam.width, cam.height))
-    if s >= 1.0:
-        return cam, 1.0
-    K = np.array(cam.K, np.float64)
-    K[:2] *= s
-    K[:2, 2] += 0.5 * s - 0.5  # pixel centres at integers (contracts.md)
-    w, h = max(int(round(cam.width * s)), 1), max(int(round(cam.height * s)), 1)
-    return Camera(K=K, dist=cam.dist, R=cam.R, t=cam.t, width=w, height=h), s
 
 
 def _sample(image: np.ndarray, uv: np.ndarray, ok: np.ndarray) -> np.ndarray:
@@ -173,7 +162,7 @@ def photo_scalp_faces(capture: Capture, head: Mesh, *, min_facing: float = 0.35,
         to_cam = cam.center[None] - c
         dist = np.linalg.norm(to_cam, axis=1)
         facing = np.einsum("ij,ij->i", nrm, to_cam) / np.maximum(dist, 1e-12)
-        small, _ = _scaled_camera(cam, raster_side)
+        small, _ = shrunk_camera(cam, raster_side)
         depth = rasterize_mesh(head, small).depth
         z = cam.to_camera(c)[:, 2]
         uv_s = small.project(c)

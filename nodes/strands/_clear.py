@@ -54,10 +54,23 @@ def push_out_of_mesh(mesh: Mesh, points: np.ndarray, clearance: float, *,
 
 
 def push_out_inside(mesh: Mesh, pts: np.ndarray, clearance: float, *,
-                    near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                    near: np.ndarray | None = None, rounds: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """:func:`push_out_of_mesh` in place on a float64 array: returns the indices of the points
-    that were inside (and moved) and of those whose last push the parity test still finds
-    inside (almost always none)."""
+    that were inside (and moved) and of those still inside after ``rounds`` more pushes
+    (almost always none). A point pushed out of a fold of the surface (between the lips, an
+    ear against the head) can land inside another part of it: it is pushed on from there."""
+    moved, still = _push_once(mesh, pts, clearance, near)
+    for _ in range(rounds):
+        if len(still) == 0:
+            break
+        _, still = _push_once(mesh, pts, clearance, still)
+    return moved, still
+
+
+def _push_once(mesh: Mesh, pts: np.ndarray, clearance: float,
+               near: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """One push of the points inside (among ``near``, or found here): their indices, and
+    those whose push the parity test still finds inside."""
     from hairgraph.nodes.scalp import closest_points
     from hairgraph.nodes.voxels import inside_mesh
 
@@ -139,14 +152,8 @@ def clear_head(strands: Strands, head: Mesh, *,
         raise NodeError("strand points are not all finite", input="strands")
     moved_pts = np.array(pts, np.float64)
     moved, still = push_out_inside(head, moved_pts, clearance)
-    # a point pushed out of a fold of the surface (between the lips, an ear against the head)
-    # can land inside another part of it: it is pushed on from where it is
-    for _ in range(4):
-        if len(still) == 0:
-            break
-        _, still = push_out_inside(head, moved_pts, clearance, near=still)
-    else:
-        ctx.log.warning("clear_head: %d points still inside the head after 4 pushes", len(still))
+    if len(still):
+        ctx.log.warning("clear_head: %d points still inside the head after 5 pushes", len(still))
     moved = len(moved)
     ctx.log.info("clear_head: %d of %d points (%.3f%%) inside the head moved to %.2f mm outside it", moved, len(pts),
                  100.0 * moved / max(len(pts), 1), clearance)

@@ -654,16 +654,10 @@ def interpolate(guides: Strands, head: Mesh, follicles: Follicles | None = None,
         ctx.log.info("interpolate: %d points outside the hair volume moved into it", moved_vol)
     cand = head_candidates(head, flat)
     near = flat[cand].astype(np.float64)
-    # every pushed point is tested again: one pushed out of a fold of the surface (an ear
-    # against the head) can land inside another part of it, and is pushed on from there
     moved, still = push_out_inside(head, near, clearance, near=np.arange(len(cand)))
     moved_head = len(moved)
-    for _ in range(4):
-        if len(still) == 0:
-            break
-        _, still = push_out_inside(head, near, clearance, near=still)
-    else:
-        ctx.log.warning("interpolate: %d points still inside the head after 4 pushes", len(still))
+    if len(still):
+        ctx.log.warning("interpolate: %d points still inside the head after 5 pushes", len(still))
     pushed = flat.copy()
     pushed[cand] = near
     ctx.log.info("interpolate: %d of %d points inside the head moved to %.2f mm outside it", moved_head,
