@@ -9,7 +9,8 @@ boundary, parting stroke) and as its views alone (``capture.views_only``: photog
 and head masks, cameras, 2D and 3D landmarks). ``graphs/reconstruct.json`` runs on the whole
 capture and ``graphs/photos_only.json`` on the views, each cold (an empty cache) ``--repeat``
 times, interleaved; printed: the medians of wall and CPU seconds, the photos-only graph's
-finding nodes (visual hull, fitted head, scalp, parting) from its last run's report, and
+finding nodes (visual hull, fitted head, scalp, parting) and both graphs' slowest nodes from
+their last run's report, and
 against the truth (``strand_metrics`` with the true head and shell): F1 signed at
 2 mm / 20 deg and 3 mm / 30 deg, the length ratio, points inside the true head; and the
 found parts against the true ones: the fitted head's distance to the true head (mean / p95,
@@ -104,7 +105,7 @@ def found_parts(report: dict, outputs: dict, truth: dict) -> dict:
             "truth_to_head_mean": float(d_tf.mean()), "truth_to_head_p95": float(np.percentile(d_tf, 95)),
             "scalp_iou": float(iou), "parting_mean": float(d_p.mean()), "parting_max": float(d_p.max()),
             "parting_confidence": float(outputs["parting_confidence"]),
-            "seconds": {k: nodes[k]["seconds"] for k in ("read", "hull", "fitted_head", "found_scalp",
+            "seconds": {k: nodes[k]["seconds"] for k in ("read", "template", "hull", "fitted_head", "found_scalp",
                                                           "found_parting", "load") if k in nodes}}
 
 
@@ -156,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
         for name in runs:
             figures[name] = {"wall": statistics.median(t[0] for t in times[name]),
                              "cpu": statistics.median(t[1] for t in times[name]),
+                             "nodes": {k: v["seconds"] for k, v in last[name].report["nodes"].items()
+                                       if "seconds" in v},
                              "accuracy": accuracy(last[name].outputs["strands"], truth)}
         figures["photos_only"]["found"] = found_parts(last["photos_only"].report, last["photos_only"].outputs, truth)
     print(f"\nload average at the end: {figures['load_average_end']:.1f} on {os.cpu_count()} cores")
@@ -172,6 +175,9 @@ def main(argv: list[str] | None = None) -> int:
           f"truth to head {p['truth_to_head_mean']:.2f} / {p['truth_to_head_p95']:.2f} mm; scalp IoU {p['scalp_iou']:.3f}; "
           f"parting {p['parting_mean']:.2f} mm mean, {p['parting_max']:.1f} mm max (confidence {p['parting_confidence']:.2f})")
     print("finding nodes, s: " + ", ".join(f"{k} {v:.1f}" for k, v in p["seconds"].items()))
+    for name in runs:  # where the time goes (nodes run two at a time: these overlap)
+        slow = sorted(figures[name]["nodes"].items(), key=lambda kv: -kv[1])[:10]
+        print(f"{name}, slowest nodes (s): " + ", ".join(f"{k} {v:.1f}" for k, v in slow))
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(figures, indent=2, default=float) + "\n")
     return 0

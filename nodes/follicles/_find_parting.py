@@ -67,6 +67,31 @@ def _looks_down(view: View) -> float:
     return float(np.asarray(view.camera.R, np.float64)[2] @ DOWN)
 
 
+def _shrunk_view(view: View, max_side: int) -> View:
+    """The view with its photograph, masks and camera shrunk so that the longer side is at most
+    ``max_side`` px (area-averaged pixels; a mask pixel is set where at least half of what it
+    covers was); the view itself when it is already that small."""
+    import cv2
+
+    from hairgraph.nodes.camera import shrunk_camera
+
+    cam, s = shrunk_camera(view.camera, max_side)
+    if s >= 1.0:
+        return view
+    size = (cam.width, cam.height)
+    pixels = cv2.resize(np.asarray(view.image.pixels, np.float32), size, interpolation=cv2.INTER_AREA)
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+
+    def mask(m):
+        return None if m is None else cv2.resize(np.asarray(m, np.float32), size, interpolation=cv2.INTER_AREA) >= 0.5
+
+    image = dataclasses.replace(view.image, pixels=pixels)
+    return dataclasses.replace(view, image=image, camera=cam, mask=mask(view.mask), head_mask=mask(view.head_mask),
+                               landmarks={k: [(u + 0.5) * s - 0.5, (v + 0.5) * s - 0.5]
+                                          for k, (u, v) in view.landmarks.items()})
+
+
 def top_view(capture: Capture, name: str | None = None) -> View:
     """The view the parting is looked for in: ``name`` when given, else the capture's
     ``parting_view`` when it looks down, else the view looking down the most; one whose optical
@@ -376,7 +401,7 @@ def _whorl(angle: np.ndarray, weight: np.ndarray, mask: np.ndarray, radius: floa
 def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | None = None,
                  scalp: SurfaceRegion | None = None, *, view: str | None = None, width: float = 3.0,
                  length: float = 12.0, smooth: float = 4.0, spacing: float = 1.0, min_confidence: float = 0.3,
-                 min_length: float = 30.0, whorl_length: float = 4.0, log=None,
+                 min_length: float = 30.0, whorl_length: float = 4.0, max_side: int | None = 1296, log=None,
                  debug: dict | None = None) -> PartingFit:
     """Find the parting in the top view; see the module docstring. Lengths in mm. ``debug``, a
     dict, receives the intermediate pictures (evidence, line response, scalp mask, path)."""
@@ -389,6 +414,8 @@ def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | Non
 
     log = log or logging.getLogger(__name__)
     top = top_view(capture, view)
+    if max_side and orientation is None:
+        top = _shrunk_view(top, int(max_side))
     cam = top.camera
     h, w = top.image.height, top.image.width
     if (cam.width, cam.height) != (w, h):

@@ -104,6 +104,7 @@ def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | Non
                  min_confidence: Annotated[float, Range(0.0, 1.0)] = 0.3,
                  min_length: Annotated[float, Range(1.0, None)] = 30.0,
                  whorl_length: Annotated[float, Range(0.5, 50.0)] = 4.0,
+                 max_side: Annotated[int, Range(0, 16384)] = 1296,
                  ctx: Context) -> PartingOutputs:
     """The parting found in the top photograph, on the head: no hand-drawn stroke (issue 16).
 
@@ -138,6 +139,11 @@ def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | Non
         A line this long (mm) or longer gets full marks for length in the confidence.
     whorl_length : float
         Length (mm) of the short segment returned at the whorl.
+    max_side : int
+        Without ``orientation``, the top view is analysed shrunk to at most this many pixels on
+        its longer side (photograph area-averaged, masks and camera with it): lengths are in
+        mm, and the 2 mm-wide line of scalp is still several pixels wide on a head that fills
+        1296 px; 0 keeps the photograph's size.
 
     Returns
     -------
@@ -196,7 +202,7 @@ def find_parting(capture: Capture, head: Mesh, orientation: OrientationMap | Non
         raise NodeError("follicles.find_parting: the head mesh has no faces", input="head")
     fit = _find(capture, head, orientation, scalp, view=view or None, width=width, length=length, smooth=smooth,
                 spacing=spacing, min_confidence=min_confidence, min_length=min_length, whorl_length=whorl_length,
-                log=ctx.log)
+                max_side=max_side or None, log=ctx.log)
     d = fit.details
     if fit.kind == "whorl":
         w = fit.whorl

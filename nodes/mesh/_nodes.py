@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 
 from hairgraph import Context, File, NodeError, Range, node
 
-from ..types import Capture, Mesh
+from ..types import Capture, HeadModel, Mesh
 from ._clean import clean_mesh
 from ._io import load_mesh
 
@@ -98,7 +98,8 @@ def clean(mesh: Mesh, *, merge_distance: Annotated[float, Range(0, None)] = 1e-3
 
 @node("mesh.fit_template", version=1)
 def fit_template(capture: Capture, template: Mesh | None = None, template_landmarks: dict | None = None,
-                 hull: Mesh | None = None, *, landmarks_file: File | None = None,
+                 hull: Mesh | None = None, template_head: HeadModel | None = None, *,
+                 landmarks_file: File | None = None,
                  template_resolution: Annotated[float, Range(1.0, 5.0)] = 2.0,
                  template_triangles: Annotated[int, Range(2000, 500000)] = 20000,
                  landmark_smoothing: Annotated[float, Range(0.0, None)] = 1e4,
@@ -131,6 +132,11 @@ def fit_template(capture: Capture, template: Mesh | None = None, template_landma
         mask for the skin. Views without a head mask are not used when it is not connected,
         nor where more than a fifth of the landmarks fall outside it (a hull carved from hair
         masks alone, which has lost the face; a warning).
+    template_head : HeadModel, optional
+        A ``synthetic.head``'s head as the template, with its own landmarks: the default
+        template made by a node of its own, so that a graph builds it beside its first nodes
+        and caches it for every capture (``graphs/photos_only.json``; the same mesh as the
+        default at ``resolution`` 2 and ``triangles`` 20,000). Not with ``template``.
     landmarks_file : File, optional
         A JSON file of the template's landmarks: ``{"name": [x, y, z], ...}`` or
         ``{"landmarks": {...}}`` (mm, the template's frame); ``template_landmarks`` wins.
@@ -212,7 +218,14 @@ def fit_template(capture: Capture, template: Mesh | None = None, template_landma
     from ._fit_template import default_template, fit_head
     from ._fit_template import template_landmarks as read_landmarks
 
-    if template is None:
+    if template_head is not None:
+        if template is not None:
+            raise NodeError("connect a template mesh or a template head, not both", input="template_head")
+        template = template_head.mesh
+        lms = {k: [float(x) for x in v] for k, v in template_head.landmarks.items()}
+        if template_landmarks is not None or landmarks_file is not None:
+            lms = read_landmarks(template_landmarks if template_landmarks is not None else landmarks_file)
+    elif template is None:
         ctx.log.info("building the default template (the synthetic head, %d triangles)", template_triangles)
         template, lms = default_template(float(template_resolution), int(template_triangles))
         if template_landmarks is not None or landmarks_file is not None:

@@ -30,6 +30,9 @@ def test_photos_only_is_reconstruct_after_the_capture_is_completed():
     finders = {nid: nodes[nid]["type"] for nid in ("hull", "fitted_head", "found_scalp", "found_parting")}
     assert finders == {"hull": "shell.visual_hull", "fitted_head": "mesh.fit_template",
                        "found_scalp": "scalp.from_photos", "found_parting": "follicles.find_parting"}
+    # the template is its own node (built beside the first nodes, cached for every capture)
+    assert nodes["template"]["type"] == "synthetic.head"
+    assert nodes["fitted_head"]["inputs"]["template_head"] == "template.head"
     # the finders read the capture as given, never the completed one
     for nid in finders:
         assert "load" not in {v.split(".")[0] for v in nodes[nid]["inputs"].values()}, nid

@@ -71,6 +71,18 @@ def test_parting_within_5mm(shots, kind):
     assert seg.sum() > 0.6 * true_len, (seg.sum(), true_len)
 
 
+def test_a_large_top_view_is_analysed_shrunk(shots):
+    """max_side: the top view shrunk (photograph, masks, camera) finds the same parting within
+    a few millimetres, in mm on the head as before."""
+    cap, truth = shots["centre"]
+    full = find_parting(cap, cap.head, max_side=0)
+    half = find_parting(cap, cap.head, max_side=WIDTH // 2)  # 324 x 243: about 1 mm a pixel
+    d = polyline_distances(half.parting.points, truth)
+    assert d["mean"] < 5.0, d
+    assert polyline_distances(half.parting.points, full.parting.points)["mean"] < 3.0
+    assert closest_points(cap.head, half.parting.points)[2].max() < 0.5
+
+
 def test_side_parting_is_not_the_centre(shots):
     # the side parting's points lie off the midline (17 deg to the subject's left, +X): a
     # detector that found the middle of the head would fail here

@@ -159,3 +159,20 @@ def test_views_without_head_masks_take_the_hull(shot, template, caplog):
         _, rep_blind = fit_head(mesh, lms, bare, hull=hair_only, log=logging.getLogger("test"))
     assert "lie outside the visual hull there" in caplog.text
     assert rep_blind.rounds == 0
+
+
+def test_a_template_head_node_is_the_default_template(shot, template):
+    """template_head (a synthetic.head's head) at the default template's resolution and size
+    fits the same mesh as the default template, bit for bit; with a template mesh too it is an
+    error."""
+    from hairgraph.nodes.synthetic import head
+
+    cap = shot[0]
+    model = head(resolution=TEMPLATE["template_resolution"], triangles=TEMPLATE["template_triangles"]).head
+    a = fit_template(cap, rounds=1, **TEMPLATE)
+    b = fit_template(cap, template_head=model, rounds=1)
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_array_equal(a.faces, b.faces)
+    with pytest.raises(NodeError) as e:
+        fit_template(cap, template=model.mesh, template_head=model, rounds=1)
+    assert e.value.input == "template_head"
