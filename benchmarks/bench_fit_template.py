@@ -121,9 +121,10 @@ def main(argv=None) -> int:
     ap.add_argument("--strands", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=1, help="fits timed per case (the median is printed)")
     ap.add_argument("--triangles", type=int, default=20000, help="the default template's triangles")
+    ap.add_argument("--resolution", type=float, default=2.0, help="the default template's grid (mm)")
     ap.add_argument("--noise", type=float, default=2.0, help="noise (mm, per axis) on the 3D landmarks of row 3d~")
     args = ap.parse_args(argv)
-    template, tlm = default_template(2.0, args.triangles)
+    template, tlm = default_template(args.resolution, args.triangles)
     print(f"template: the synthetic head, {len(template.faces)} triangles; photographs {args.width} x {args.height}, "
           f"{args.strands} strands")
     print("distances over the face and scalp, mean / p95 mm: fitted -> true | true -> fitted")
