@@ -30,6 +30,13 @@ share of truth points outside the hull by more than a voxel (a correct hull has 
 Timings: the hull from given masks (bounds, carving, meshing), median of ``--repeats``
 runs per backend, the carving alone too. Run: ``python benchmarks/bench_visual_hull.py``
 (about 2 minutes on 2 cores; ``--width 648 --height 486`` for a quick look).
+
+``--fit-into``: instead, at 5 views, the hull's errors before and after ``mesh.fit_into``
+(:func:`~hairgraph.nodes.mesh.fit_into_mesh`, ``--fit-iterations`` and ``--fit-smoothing``, into the silhouettes the
+hull was carved from, grown as the hull was), its vertices outside a silhouette before and
+after and its time: from the true-shell masks, and from the rendered hair masks (grow 0 and
+3 mm); ``--tilt DEG`` adds a case where the front camera's pose is off by that rotation
+(calibration error: the views disagree) for the true-shell masks.
 """
 
 from __future__ import annotations
@@ -86,6 +93,10 @@ def main() -> None:
     parser.add_argument("--rendered", action="store_true", help="also the capture's own (rendered) hair masks")
     parser.add_argument("--no-numpy", action="store_true", help="time the OpenCL kernel only")
     parser.add_argument("--no-errors", action="store_true", help="timings only")
+    parser.add_argument("--fit-into", action="store_true", help="the hull's error before and after mesh.fit_into")
+    parser.add_argument("--tilt", type=float, default=0.0, help="with --fit-into: the front camera off by DEG")
+    parser.add_argument("--fit-iterations", type=int, default=30, help="with --fit-into: its iterations")
+    parser.add_argument("--fit-smoothing", type=int, default=1, help="with --fit-into: its smoothing passes")
     args = parser.parse_args()
 
     from hairgraph.nodes import _opencl
@@ -108,6 +119,9 @@ def main() -> None:
 
     # ---------------------------------------------------------------- speed, 5 views
     sil5 = silhouettes(cams5)
+    if args.fit_into:
+        fit_into_report(args, cams5, sil5, truth, h, g, chin)
+        return
     cap5 = bare_capture(cams5, sil5)
     lo, hi = hull_bounds(list(cams5.values()), sil5)
     origin, shape = hull_grid(lo, hi, args.voxel)
@@ -168,6 +182,59 @@ def main() -> None:
                       f"{e['hull_truth_mean']:5.2f} / {e['hull_truth_p95']:5.2f}   "
                       f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   "
                       f"{100 * e['truth_outside']:.2f}% / {100 * e['truth_outside_4mm']:.2f}%")
+
+
+def fit_into_report(args, cams, sil, truth, h, g, chin) -> None:
+    """The 5-view hull's error against the true shell before and after mesh.fit_into."""
+    import dataclasses
+
+    from scipy.spatial.transform import Rotation
+
+    from hairgraph.nodes.mesh import fit_into_mesh
+    from hairgraph.nodes.shell._visual_hull import grow_silhouettes
+
+    print(f"\n5 views, error above the chin (y > {chin:.0f} mm), mm: hull->truth mean / p95, truth->hull mean / "
+          f"p95, truth outside the hull by > 1 voxel / by > 4 mm; vertices outside a silhouette")
+
+    def row(label, e, extra=""):
+        print(f"  {label:<24} {e['hull_truth_mean']:5.2f} / {e['hull_truth_p95']:5.2f}   "
+              f"{e['truth_hull_mean']:5.2f} / {e['truth_hull_p95']:5.2f}   {100 * e['truth_outside']:5.2f}% / "
+              f"{100 * e['truth_outside_4mm']:5.2f}%  {extra}")
+
+    def case(title, carve_cams, sil_, fit_cams=None, grow=0.0):
+        fit_cams = fit_cams or carve_cams
+        t = time.perf_counter()
+        hull, _ = visual_hull_mesh(bare_capture(carve_cams, sil_), voxel_size=args.voxel, use_head=False, grow=grow)
+        t_hull = time.perf_counter() - t
+        t = time.perf_counter()
+        fit_sil = grow_silhouettes(sil_, list(fit_cams.values()), hull.vertices.mean(axis=0), grow) if grow > 0 else sil_
+        fitted, r = fit_into_mesh(hull, fit_sil, list(fit_cams.values()), names=list(fit_cams),
+                                  iterations=args.fit_iterations, smoothing=args.fit_smoothing)
+        t_fit = time.perf_counter() - t
+        print(f"{title}: hull {len(hull.vertices)} vertices ({t_hull:.1f} s); fit_into {r.iterations} rounds, "
+              f"{t_fit:.1f} s, moves mean {r.mean_move:.2f} / largest {r.max_move:.2f} mm, {r.folded_faces} folds")
+        row("hull", errors(hull, truth, above=chin, voxel=args.voxel),
+            f"{r.outside_before} of {r.vertices} ({100 * r.outside_before / r.vertices:.1f}%)")
+        row("hull + fit_into", errors(fitted, truth, above=chin, voxel=args.voxel),
+            f"{r.outside_after} of {r.vertices}")
+
+    case("true-shell masks", cams, sil)
+    if args.tilt:
+        # the masks are the true views'; the front camera the rig believes in is turned by --tilt degrees
+        front = next(iter(cams))
+        c = cams[front]
+        R = Rotation.from_euler("y", args.tilt, degrees=True).as_matrix() @ c.R
+        wrong = {**cams, front: dataclasses.replace(c, R=R, t=-R @ c.center)}  # turned about its centre
+        case(f"true-shell masks, {front} camera off by {args.tilt:g} deg", wrong, sil)
+    if args.rendered:
+        from hairgraph.nodes.synthetic._capture import PHOTO_AMBIENT, PHOTO_LIGHTS, _hair_coverage
+
+        params = {"width_mm": 0.08, "lights": PHOTO_LIGHTS, "ambient": PHOTO_AMBIENT}
+        bare = dataclasses.replace(g.strands, widths=None)
+        rsil = [(_hair_coverage(bare, c, h.mesh, params, "auto", 0) > 0.5) | mesh_silhouette(h.mesh, c)
+                for c in cams.values()]
+        for grow in (0.0, 3.0):
+            case(f"rendered hair masks + head, grow {grow:g} mm", cams, rsil, grow=grow)
 
 
 if __name__ == "__main__":
