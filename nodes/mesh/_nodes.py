@@ -5,6 +5,8 @@ from __future__ import annotations
 import pathlib
 from typing import Annotated, Literal
 
+import numpy as np
+
 from hairgraph import Context, File, NodeError, Range, node
 
 from ..types import Capture, HeadModel, Mesh
@@ -251,3 +253,96 @@ def fit_template(capture: Capture, template: Mesh | None = None, template_landma
         ctx.log.warning("mesh.fit_template: %.1f%% of the head's vertices lie outside the visual hull",
                         100 * report.outside_hull)
     return head
+
+
+@node("mesh.fit_into", version=1)
+def fit_into(mesh: Mesh, capture: Capture, *, iterations: Annotated[int, Range(1, 500)] = 30,
+             step: Annotated[float, Range(0.05, 1.0)] = 1.0, smoothing: Annotated[int, Range(0, 50)] = 1,
+             grow: Annotated[float, Range(0.0, 20.0)] = 0.0, tolerance: Annotated[float, Range(0.0, 1.0)] = 0.0,
+             ctx: Context) -> Mesh:
+    """Shrink a mesh (the visual hull) until it projects inside every view's silhouette
+    (issue 16).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        A closed mesh around the subject, e.g. ``shell.visual_hull``'s. Its faces are kept.
+    capture : Capture
+        Views with cameras and masks: the silhouette of a view is ``mask | head_mask``, or
+        ``mask | projection of the head mesh`` without a head mask, as ``shell.visual_hull``
+        forms it.
+    iterations : int
+        At most this many rounds of moves (it also stops after five rounds that left no
+        fewer vertices outside).
+    step : float
+        The share of each round's (smoothed) displacement applied.
+    smoothing : int
+        Umbrella passes over the displacement field per round (each vertex halfway towards
+        its neighbours' mean): more keeps the surface smoother and moves it more slowly; 0
+        moves only the vertices outside.
+    grow : float
+        Dilate every silhouette by this much (mm at the subject) first, as
+        ``shell.visual_hull``'s ``grow``: give the same value to fit into the silhouettes the
+        hull was carved from.
+    tolerance : float
+        Stop when no more than this share of the vertices is outside a silhouette.
+
+    Returns
+    -------
+    Mesh
+        The input's faces (watertight and outward where the input is), its vertices moved;
+        the input itself when no vertex is outside.
+
+    Notes
+    -----
+    Per round, each vertex outside a view's silhouette (its nearest pixel not a silhouette
+    pixel) is moved onto the centre of the silhouette's nearest pixel (Euclidean distance
+    transform), back-projected at its depth in that camera; of the views' moves the largest
+    is taken, the field smoothed over the mesh and applied; where a step would turn a face
+    over, that face's vertices are held still for the round (and the step halved after two
+    tries; eight tries, else the fit stops with a warning). A vertex outside a
+    view's frame or behind its camera is free in that view. Vertices only: an edge between
+    two inside vertices can still cross a concave notch of a silhouette.
+
+    benchmarks/bench_visual_hull.py --fit-into measures it on the synthetic capture's hull
+    (see :mod:`hairgraph.nodes.mesh._fit_into`): a small gain, 6.08 -> 6.03 mm hull->truth
+    mean from the true-shell masks at 5 views and 1 mm, 49% of the vertices outside -> 2 of
+    93,496, no fold, 5 s.
+
+    Raises
+    ------
+    NodeError
+        ``input 'mesh'``: a mesh without faces; ``input 'capture'``: a view without a mask
+        or head mask, or one that sees none of the mesh.
+
+    Examples
+    --------
+    >>> shell = fit_into(hull, capture)  # doctest: +SKIP
+    """
+    import time
+
+    from ..shell import grow_silhouettes, view_silhouettes
+    from ._fit_into import fit_into_mesh
+
+    if mesh is None or not len(mesh.faces):
+        raise NodeError("the mesh has no faces: mesh.fit_into moves a closed mesh's vertices", input="mesh")
+    if not len(capture.views):
+        raise NodeError("the capture has no views", input="capture")
+    for v in capture.views:
+        if v.mask is None and v.head_mask is None:
+            raise NodeError(f"view {v.name!r} has no mask: mesh.fit_into fits into every view's silhouette (its "
+                            f"hair mask united with its head mask)", input="capture")
+    t0 = time.perf_counter()
+    sils = view_silhouettes(capture, log=ctx.log)
+    cams = [v.camera for v in capture.views]
+    if grow > 0:
+        sils = grow_silhouettes(sils, cams, np.asarray(mesh.vertices, np.float64).mean(axis=0), grow)
+    out, r = fit_into_mesh(mesh, sils, cams, names=[v.name for v in capture.views], iterations=iterations,
+                           step=step, smoothing=smoothing, tolerance=tolerance, log=ctx.log)
+    ctx.log.info("mesh.fit_into: %d of %d vertices outside a silhouette before, %d after (%d rounds); moves mean "
+                 "%.2f mm, largest %.2f mm; %d faces folded; %.1f s", r.outside_before, r.vertices, r.outside_after,
+                 r.iterations, r.mean_move, r.max_move, r.folded_faces, time.perf_counter() - t0)
+    if r.outside_after and not r.stalled and r.outside_after > tolerance * r.vertices:
+        ctx.log.warning("mesh.fit_into: %d vertices still outside after %d rounds (more iterations, or less "
+                        "smoothing)", r.outside_after, r.iterations)
+    return out

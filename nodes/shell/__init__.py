@@ -30,6 +30,6 @@ takes about 3 s with the OpenCL kernel on 2 busy CPU cores.
 """
 
 from ._nodes import from_traces, reconstruct_shell, visual_hull
-from ._visual_hull import visual_hull_mesh
+from ._visual_hull import grow_silhouettes, view_silhouettes, visual_hull_mesh
 
-__all__ = ["from_traces", "reconstruct_shell", "visual_hull", "visual_hull_mesh"]
+__all__ = ["from_traces", "reconstruct_shell", "visual_hull", "visual_hull_mesh", "view_silhouettes", "grow_silhouettes"]

@@ -3,12 +3,14 @@ silhouette. A sphere shrinks onto a smaller sphere's silhouettes, a mesh already
 put, topology and orientation are kept without folds, the result is deterministic, the visual
 hull is trimmed into its silhouettes, bad inputs are clear errors."""
 
+import logging
+
 import numpy as np
 import pytest
 
 from hairgraph import NodeError
 from hairgraph.nodes.camera import look_at
-from hairgraph.nodes.mesh import fit_into_mesh, mesh_from_arrays
+from hairgraph.nodes.mesh import fit_into, fit_into_mesh, mesh_from_arrays
 from hairgraph.nodes.mesh._fit_into import flipped_faces, outside_moves, signed_volume, silhouette_lookup
 from hairgraph.nodes.shell._visual_hull import grow_silhouettes, is_watertight, mesh_silhouette
 from hairgraph.nodes.types import Capture, Image, View
@@ -147,3 +149,37 @@ def test_errors(scene):
     assert e.value.input == "capture"
     with pytest.raises(NodeError, match="view 'front': its silhouette is 10 x 10 px"):
         fit(big, cams, [np.ones((10, 10), bool)] + sil[1:])
+
+
+# --------------------------------------------------------------------------- the node
+def views_capture(cams, masks, head_masks=None) -> Capture:
+    views = tuple(View(n, Image(np.zeros((H, W, 3), np.float32)), c, m,
+                       head_mask=None if head_masks is None else head_masks[i])
+                  for i, ((n, c), m) in enumerate(zip(cams.items(), masks)))
+    return Capture(views, None, None, None, np.zeros((0, 3)), "", np.zeros((0, 2)))
+
+
+def test_the_node_fits_into_mask_or_head_mask_and_logs(scene, caplog):
+    cams, sil, big = scene
+    rows = np.arange(H)[:, None] < H // 2
+    cap = views_capture(cams, [s & rows for s in sil], [s & ~rows for s in sil])  # hair above, head below
+    with caplog.at_level(logging.INFO):
+        out = fit_into(big, cap)
+    assert "2551 of 2562 vertices outside a silhouette before, 0 after" in caplog.text
+    ref, _ = fit_into_mesh(big, sil, list(cams.values()), names=list(cams))
+    np.testing.assert_array_equal(out.vertices, ref.vertices)
+    grown = fit_into(big, cap, grow=5.0)
+    r = [np.linalg.norm(m.vertices - CENTER, axis=1) for m in (out, grown)]
+    assert 3.0 < np.median(r[1] - r[0]) < 6.0
+
+
+def test_the_node_errors(scene):
+    cams, sil, big = scene
+    with pytest.raises(NodeError, match="view 'front' has no mask") as e:
+        fit_into(big, views_capture(cams, [None] + sil[1:]))
+    assert e.value.input == "capture"
+    from hairgraph.nodes.mesh import mesh_from_arrays
+
+    with pytest.raises(NodeError, match="no faces") as e:
+        fit_into(mesh_from_arrays(np.zeros((0, 3)), np.zeros((0, 3), np.int32)), views_capture(cams, sil))
+    assert e.value.input == "mesh"
