@@ -89,6 +89,8 @@ def run_eval(args: argparse.Namespace) -> int:
     photos = photo_files = None
     if capture is not None:
         views: list = []
+        if head is None and capture.head is None:
+            head = _groom_head(args.pred)  # a capture of photographs alone: the groom's own head
         try:
             photos = photo_metrics(capture, pred, head, settings=PhotoSettings(max_width=args.max_width), details=views)
         except HairgraphError as exc:
@@ -143,6 +145,26 @@ def _width(text: str) -> int:
     return v
 
 
+def _groom_head(path):
+    """The head a groom file carries (``/Groom/Head``, contracts.md), to occlude its hair in the
+    photo-consistency renders where the capture has no head mesh (photographs alone: without a
+    head, hair behind it shows through the face and counts as hair outside the masks); None,
+    with a note, where the file has none."""
+    from hairgraph import HairgraphError
+
+    from ..usd import read_mesh
+
+    try:
+        head = read_mesh(path, prim_path="/Groom/Head")
+    except (HairgraphError, OSError, ValueError):
+        print("note: neither the capture nor the groom has a head mesh (give --head): nothing occludes the hair "
+              "in the photo-consistency renders", file=sys.stderr)
+        return None
+    print(f"note: the capture has no head mesh: the groom's /Groom/Head ({len(head.faces)} faces) occludes the hair "
+          "in the photo-consistency renders", file=sys.stderr)
+    return head
+
+
 def register_command(subparsers) -> argparse.ArgumentParser:
     """Add ``eval`` to the ``hairgraph`` command line (``hairgraph.commands`` entry point)."""
     p = subparsers.add_parser(
@@ -169,7 +191,8 @@ def register_command(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=("auto", "numpy", "opencl"), default="auto",
                    help="point matching: OpenCL grid scan where available (auto), or SciPy KD-tree")
     p.add_argument("--head", metavar="MESH", help="head mesh: counts predicted points inside it; occludes the "
-                   "hair in the photo-consistency renders (default there: the capture's head)")
+                   "hair in the photo-consistency renders (default there: the capture's head, else the groom's "
+                   "/Groom/Head)")
     p.add_argument("--shell", metavar="MESH", help="hair shell mesh: counts predicted points outside it")
     p.add_argument("--data-units", choices=("m", "cm", "mm"), default="m",
                    help="length unit of .data files (USC-HairSalon: m)")

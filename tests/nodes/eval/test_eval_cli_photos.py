@@ -83,3 +83,31 @@ def test_max_width_must_be_a_size(folders):
     capture, groom = folders
     with pytest.raises(SystemExit):
         _parse([str(groom), "--capture", str(capture), "--max-width", "10"])
+
+
+def test_a_capture_without_a_head_takes_the_grooms_head(photo_case, tmp_path, capsys):
+    """Photographs alone (no head mesh in the capture): the groom's /Groom/Head occludes its
+    hair, as the capture's head would; without one, hair behind the head shows through the face
+    and the IoU falls (a note says so)."""
+    from hairgraph.nodes.capture import capture_files, photographs_only
+
+    cap, truth, _ = photo_case
+    for name, blob in capture_files(photographs_only(cap)).items():
+        (tmp_path / "photos" / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "photos" / name).write_bytes(blob)
+    scores = {}
+    for kind, head in (("with", cap.head), ("without", None)):
+        for name, blob in export_groom(truth, head).items():
+            (tmp_path / kind / name).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / kind / name).write_bytes(blob)
+        args = _parse([str(tmp_path / kind / "groom.usda"), "--capture", str(tmp_path / "photos"),
+                       "--json", str(tmp_path / f"{kind}.json"), "--max-width", "480"])
+        assert args.func(args) == 0
+        scores[kind] = (json.loads((tmp_path / f"{kind}.json").read_text()), capsys.readouterr().err)
+    with_head, note = scores["with"]
+    assert "the groom's /Groom/Head" in note
+    assert with_head["overall"]["silhouette"]["iou"] >= 0.97  # as with the capture's own head
+    without, note = scores["without"]
+    assert "neither the capture nor the groom has a head mesh" in note
+    front = {v["name"]: v for v in without["views"]}["front"]
+    assert front["silhouette"]["iou"] < with_head["overall"]["silhouette"]["iou"] - 0.05
