@@ -57,8 +57,8 @@ def parting_stroke(capture: Capture, parting: np.ndarray) -> tuple[str, np.ndarr
 
 
 def complete_capture(capture: Capture, *, head: Mesh | None = None, shell: Mesh | None = None,
-                     scalp: SurfaceRegion | None = None, parting: Polyline3D | None = None,
-                     log=None) -> tuple[Capture, list[str]]:
+                     scalp: SurfaceRegion | None = None, parting: Polyline3D | None = None
+                     ) -> tuple[Capture, list[str]]:
     """The capture with each part it lacks taken from the given ones (the capture's own win);
     returns it and the names of the parts filled in."""
     filled = []
